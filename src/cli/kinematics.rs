@@ -1,0 +1,517 @@
+//! `unbolt fk` and `unbolt ik`.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use rayon::prelude::*;
+use serde::Serialize;
+use unbolt_kinematics::{
+    DlsOptions, Pose, PoseJson, Robot, RobotKind, Tolerance, Verification, VerifyOptions,
+    normalize_angle, pose_from_xyz_rpy, verify,
+};
+
+/// Arguments of `unbolt fk`.
+#[derive(Debug, Args)]
+pub struct FkArgs {
+    /// Robot: ur10e (bare arm, base to flange), sau (pedestal + cutting tool), mau (MiR100 base +
+    /// arm + sleeve tool).
+    #[arg(long)]
+    robot: RobotKind,
+    /// Configuration, comma-separated radians: q1..q6, then x_c,y_c (m),psi_c (rad) for the MAU.
+    #[arg(long, allow_hyphen_values = true, value_delimiter = ',', num_args = 1)]
+    q: Vec<f64>,
+}
+
+/// `unbolt fk`: prints `{"position_m", "rpy_rad", "quat_xyzw"}` of the tool.
+pub fn fk(args: &FkArgs) -> Result<ExitCode> {
+    let robot = args.robot.robot();
+    let pose = robot.fk(&args.q)?;
+    println!("{}", serde_json::to_string(&PoseJson::from(&pose))?);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// IK method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum IkMethod {
+    /// Closed-form UR IK: every branch (needs --base for the MAU).
+    Analytic,
+    /// Damped least squares (Levenberg–Marquardt) with seeded restarts; whole-body for the MAU.
+    Dls,
+}
+
+/// Arguments of `unbolt ik`.
+#[derive(Debug, Args)]
+pub struct IkArgs {
+    /// Robot: ur10e, sau or mau.
+    #[arg(long)]
+    robot: RobotKind,
+    /// Target tool pose `x,y,z,roll,pitch,yaw` (m, rad). Give this or --input.
+    #[arg(
+        long,
+        allow_hyphen_values = true,
+        value_delimiter = ',',
+        num_args = 1,
+        conflicts_with = "input",
+        required_unless_present = "input"
+    )]
+    pose: Option<Vec<f64>>,
+    /// CSV of target poses with header `x,y,z,roll,pitch,yaw`; solved in parallel.
+    #[arg(long, requires = "output")]
+    input: Option<PathBuf>,
+    /// Output CSV for --input: one row per pose (or per branch with --all-solutions).
+    #[arg(long)]
+    output: Option<PathBuf>,
+    /// Solver. Default: analytic for ur10e/sau, dls for mau.
+    #[arg(long)]
+    method: Option<IkMethod>,
+    /// MAU base pose `x_c,y_c,psi_c` for the analytic method (the arm is solved from there).
+    #[arg(long, allow_hyphen_values = true, value_delimiter = ',', num_args = 1)]
+    base: Option<Vec<f64>>,
+    /// For --input: write every branch, not only the one nearest --reference.
+    #[arg(long)]
+    all_solutions: bool,
+    /// Reference configuration: the branch nearest to it is reported first, and DLS starts
+    /// from it. Default: the arm's home pose [0,-π/2,π/2,-π/2,-π/2,0] (MAU base from --base or
+    /// the target's floor projection).
+    #[arg(long, allow_hyphen_values = true, value_delimiter = ',', num_args = 1)]
+    reference: Option<Vec<f64>>,
+    /// Position tolerance for verification and DLS, millimetres.
+    #[arg(long, default_value_t = 1e-6)]
+    tol_mm: f64,
+    /// Orientation tolerance for verification and DLS, degrees.
+    #[arg(long, default_value_t = 1e-6)]
+    tol_deg: f64,
+    /// DLS iteration cap per attempt.
+    #[arg(long, default_value_t = 100)]
+    max_iterations: usize,
+    /// DLS random restarts after the first attempt.
+    #[arg(long, default_value_t = 16)]
+    restarts: usize,
+    /// Seed of the DLS restarts.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+}
+
+/// The UR home pose: arm upright, wrist down.
+const HOME: [f64; 6] = [
+    0.0,
+    -std::f64::consts::FRAC_PI_2,
+    std::f64::consts::FRAC_PI_2,
+    -std::f64::consts::FRAC_PI_2,
+    -std::f64::consts::FRAC_PI_2,
+    0.0,
+];
+
+/// Everything a solve needs besides the target.
+struct Solver {
+    robot: Robot,
+    method: IkMethod,
+    base: Option<[f64; 3]>,
+    reference: Option<Vec<f64>>,
+    verify: VerifyOptions,
+    dls: DlsOptions,
+}
+
+#[derive(Debug, Serialize)]
+struct SolutionJson {
+    config: Vec<f64>,
+    position_err_m: f64,
+    orientation_err_rad: f64,
+    passed: bool,
+    violations: Vec<String>,
+}
+
+impl SolutionJson {
+    fn new(config: Vec<f64>, v: &Verification) -> Self {
+        Self {
+            config,
+            position_err_m: v.position_err_m,
+            orientation_err_rad: v.orientation_err_rad,
+            passed: v.passed(),
+            violations: v.violations.iter().map(ToString::to_string).collect(),
+        }
+    }
+}
+
+impl Solver {
+    fn from_args(args: &IkArgs) -> Result<Self> {
+        let robot = args.robot.robot();
+        let method = args.method.unwrap_or(if args.robot == RobotKind::Mau {
+            IkMethod::Dls
+        } else {
+            IkMethod::Analytic
+        });
+        let base = match &args.base {
+            None => None,
+            Some(b) if b.len() == 3 && b.iter().all(|v| v.is_finite()) => Some([b[0], b[1], b[2]]),
+            Some(b) => bail!("--base needs three finite values x_c,y_c,psi_c, got {b:?}"),
+        };
+        if base.is_some() && args.robot != RobotKind::Mau {
+            bail!(
+                "--base applies to the mau only; {} has a fixed base",
+                args.robot
+            );
+        }
+        if method == IkMethod::Analytic && args.robot == RobotKind::Mau && base.is_none() {
+            bail!(
+                "analytic IK for the mau solves the arm from a given base pose: pass \
+                 --base x_c,y_c,psi_c, or use --method dls for whole-body IK"
+            );
+        }
+        if let Some(r) = &args.reference {
+            robot
+                .check_config(r)
+                .context("--reference is not a valid configuration")?;
+        }
+        if !(args.tol_mm > 0.0 && args.tol_deg > 0.0) {
+            bail!("--tol-mm and --tol-deg must be positive");
+        }
+        let tolerance = Tolerance {
+            position_m: args.tol_mm * 1e-3,
+            orientation_rad: args.tol_deg.to_radians(),
+        };
+        Ok(Self {
+            robot,
+            method,
+            base,
+            reference: args.reference.clone(),
+            verify: VerifyOptions::tolerance(tolerance),
+            dls: DlsOptions {
+                tolerance,
+                max_iterations: args.max_iterations,
+                restarts: args.restarts,
+                seed: args.seed,
+                ..DlsOptions::default()
+            },
+        })
+    }
+
+    /// The reference configuration for a target.
+    fn reference_for(&self, target: &Pose) -> Vec<f64> {
+        if let Some(r) = &self.reference {
+            return r.clone();
+        }
+        let mut r = HOME.to_vec();
+        if self.robot.base().is_some() {
+            // Start the chassis one metre behind the target, facing it.
+            let t = target.translation.vector;
+            let [x, y, yaw] = self.base.unwrap_or([t.x - 1.0, t.y, 0.0]);
+            r.extend([x, y, yaw]);
+            self.robot.clamp_to_limits(&mut r);
+        }
+        r
+    }
+
+    /// Every solution found, nearest the reference first, each verified.
+    fn solve(&self, target: &Pose) -> Result<Vec<SolutionJson>> {
+        let reference = self.reference_for(target);
+        let mut configs: Vec<Vec<f64>> = match self.method {
+            IkMethod::Analytic => {
+                let branches = match self.base {
+                    Some(base) => self.robot.ik_analytic_from_base(target, base)?,
+                    None => self.robot.ik_analytic(target)?,
+                };
+                branches
+                    .as_slice()
+                    .iter()
+                    .map(|q| {
+                        let mut c = q.to_vec();
+                        c.extend(self.base.iter().flatten());
+                        c
+                    })
+                    .collect()
+            }
+            IkMethod::Dls => vec![
+                self.robot
+                    .ik_dls(target, Some(&reference), &self.dls)?
+                    .config,
+            ],
+        };
+        configs.sort_by(|a, b| {
+            joint_distance(a, &reference).total_cmp(&joint_distance(b, &reference))
+        });
+        Ok(configs
+            .into_iter()
+            .map(|c| {
+                let v = verify(&self.robot, &c, target, &self.verify);
+                SolutionJson::new(c, &v)
+            })
+            .collect())
+    }
+}
+
+/// Joint-space distance with revolute joints compared modulo 2π.
+fn joint_distance(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .enumerate()
+        .map(|(i, (x, y))| {
+            let d = if i < 6 { normalize_angle(x - y) } else { x - y };
+            d * d
+        })
+        .sum::<f64>()
+        .sqrt()
+}
+
+fn pose_from_values(values: &[f64]) -> Result<Pose> {
+    if values.len() != 6 {
+        bail!(
+            "a pose is x,y,z,roll,pitch,yaw: 6 values, got {}",
+            values.len()
+        );
+    }
+    if let Some(i) = values.iter().position(|v| !v.is_finite()) {
+        bail!("pose value {} ({}) is not finite", i + 1, values[i]);
+    }
+    Ok(pose_from_xyz_rpy([
+        values[0], values[1], values[2], values[3], values[4], values[5],
+    ]))
+}
+
+/// `unbolt ik`.
+pub fn ik(args: &IkArgs) -> Result<ExitCode> {
+    let solver = Solver::from_args(args)?;
+    match (&args.pose, &args.input, &args.output) {
+        (Some(values), _, _) => {
+            let target = pose_from_values(values)?;
+            let solutions = solver.solve(&target)?;
+            let out = serde_json::json!({
+                "robot": solver.robot.name(),
+                "method": solver.method,
+                "target": PoseJson::from(&target),
+                "joint_names": solver.robot.joint_names(),
+                "solutions": solutions,
+            });
+            println!("{}", serde_json::to_string_pretty(&out)?);
+            Ok(ExitCode::SUCCESS)
+        }
+        (None, Some(input), Some(output)) => ik_batch(&solver, input, output, args.all_solutions),
+        _ => bail!("give --pose, or --input with --output"),
+    }
+}
+
+/// Reads target poses from a CSV with header `x,y,z,roll,pitch,yaw` (any column order, extra
+/// columns ignored). Returns (line number, pose) pairs; the first malformed row is an error.
+fn read_poses(path: &Path) -> Result<Vec<(u64, Pose)>> {
+    const COLUMNS: [&str; 6] = ["x", "y", "z", "roll", "pitch", "yaw"];
+    let mut reader = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_path(path)
+        .with_context(|| format!("{}: cannot open", path.display()))?;
+    let headers = reader
+        .headers()
+        .with_context(|| format!("{}: cannot read the header", path.display()))?
+        .clone();
+    let index: Vec<usize> = COLUMNS
+        .iter()
+        .map(|c| {
+            headers.iter().position(|h| h == *c).with_context(|| {
+                format!(
+                    "{}: header lacks column {c:?} (expected x,y,z,roll,pitch,yaw; found {})",
+                    path.display(),
+                    headers.iter().collect::<Vec<_>>().join(",")
+                )
+            })
+        })
+        .collect::<Result<_>>()?;
+    let mut poses = Vec::new();
+    for record in reader.records() {
+        let record = record.with_context(|| format!("{}: malformed CSV", path.display()))?;
+        let line = record.position().map_or(0, |p| p.line());
+        let values: Vec<f64> = index
+            .iter()
+            .zip(COLUMNS)
+            .map(|(&i, name)| {
+                let field = record.get(i).unwrap_or("");
+                field.parse::<f64>().map_err(|_| {
+                    anyhow::anyhow!(
+                        "{}:{line}: column {name}: {field:?} is not a number",
+                        path.display()
+                    )
+                })
+            })
+            .collect::<Result<_>>()?;
+        let pose =
+            pose_from_values(&values).with_context(|| format!("{}:{line}", path.display()))?;
+        poses.push((line, pose));
+    }
+    Ok(poses)
+}
+
+fn ik_batch(solver: &Solver, input: &Path, output: &Path, all: bool) -> Result<ExitCode> {
+    let poses = read_poses(input)?;
+    let bar = super::progress::bar(poses.len() as u64, "ik");
+    let results: Vec<Result<Vec<SolutionJson>, String>> = poses
+        .par_iter()
+        .map(|(_, target)| {
+            let r = solver.solve(target).map_err(|e| format!("{e:#}"));
+            bar.inc(1);
+            r
+        })
+        .collect();
+    bar.finish_and_clear();
+
+    let names = solver.robot.joint_names();
+    let mut writer = csv::Writer::from_writer(Vec::new());
+    let mut header = vec![
+        "line", "x", "y", "z", "roll", "pitch", "yaw", "status", "solution",
+    ];
+    header.extend(names.iter().map(String::as_str));
+    header.extend(["position_err_m", "orientation_err_rad", "detail"]);
+    writer.write_record(&header)?;
+    let (mut solved, mut failed) = (0usize, 0usize);
+    for ((line, target), result) in poses.iter().zip(&results) {
+        let pose = unbolt_kinematics::xyz_rpy(target);
+        let mut prefix: Vec<String> = vec![line.to_string()];
+        prefix.extend(pose.iter().map(|v| v.to_string()));
+        match result {
+            Ok(solutions) if !solutions.is_empty() => {
+                solved += 1;
+                let take = if all { solutions.len() } else { 1 };
+                for (k, s) in solutions.iter().take(take).enumerate() {
+                    let mut row = prefix.clone();
+                    row.push(
+                        if s.passed {
+                            "ok"
+                        } else {
+                            "failed_verification"
+                        }
+                        .to_string(),
+                    );
+                    row.push(k.to_string());
+                    row.extend(s.config.iter().map(|v| v.to_string()));
+                    row.push(s.position_err_m.to_string());
+                    row.push(s.orientation_err_rad.to_string());
+                    row.push(s.violations.join("; "));
+                    writer.write_record(&row)?;
+                }
+            }
+            other => {
+                failed += 1;
+                let detail = match other {
+                    Err(e) => e.clone(),
+                    Ok(_) => "no solution".to_string(),
+                };
+                let mut row = prefix.clone();
+                row.push("unreachable".to_string());
+                row.push(String::new());
+                row.extend(names.iter().map(|_| String::new()));
+                row.extend([String::new(), String::new(), detail]);
+                writer.write_record(&row)?;
+            }
+        }
+    }
+    let bytes = writer.into_inner().context("finishing the CSV")?;
+    unbolt_datasets::write_atomic(output, &bytes)?;
+    tracing::info!(
+        "{} poses: {solved} solved, {failed} unreachable -> {}",
+        poses.len(),
+        output.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Demo stage: IK round trips on random reachable poses, closed-form and DLS, with timings.
+pub fn demo_stage(args: &crate::demo::DemoArgs) -> Result<crate::demo::StageReport> {
+    use rand::SeedableRng;
+    use std::time::Instant;
+    const POSES: usize = 2000;
+    let mut rng = rand::rngs::StdRng::seed_from_u64(args.seed);
+    let tolerance = Tolerance {
+        position_m: 1e-9,
+        orientation_rad: 1e-9,
+    };
+    let check = VerifyOptions::tolerance(tolerance);
+    let mut rows = Vec::new();
+    for (kind, method) in [
+        (RobotKind::Sau, IkMethod::Analytic),
+        (RobotKind::Mau, IkMethod::Analytic),
+        (RobotKind::Sau, IkMethod::Dls),
+        (RobotKind::Mau, IkMethod::Dls),
+    ] {
+        let robot = kind.robot();
+        let configs: Vec<Vec<f64>> = (0..POSES).map(|_| robot.random_config(&mut rng)).collect();
+        let targets: Vec<Pose> = configs.iter().map(|q| robot.fk_unchecked(q)).collect();
+        let dls = DlsOptions {
+            tolerance,
+            seed: args.seed,
+            ..DlsOptions::default()
+        };
+        let (mut ok, mut branches, mut worst_p, mut worst_r) = (0usize, 0usize, 0.0f64, 0.0f64);
+        let started = Instant::now();
+        let mut solutions: Vec<Vec<Vec<f64>>> = Vec::with_capacity(POSES);
+        for (q, target) in configs.iter().zip(&targets) {
+            let found: Vec<Vec<f64>> = match method {
+                IkMethod::Analytic if kind == RobotKind::Mau => robot
+                    .ik_analytic_from_base(target, [q[6], q[7], q[8]])
+                    .map(|s| {
+                        s.as_slice()
+                            .iter()
+                            .map(|a| [&a[..], &q[6..]].concat())
+                            .collect()
+                    })
+                    .unwrap_or_default(),
+                IkMethod::Analytic => robot
+                    .ik_analytic(target)
+                    .map(|s| s.as_slice().iter().map(|a| a.to_vec()).collect())
+                    .unwrap_or_default(),
+                IkMethod::Dls => robot
+                    .ik_dls(target, None, &dls)
+                    .map(|s| vec![s.config])
+                    .unwrap_or_default(),
+            };
+            solutions.push(found);
+        }
+        let per_query_us = started.elapsed().as_secs_f64() * 1e6 / POSES as f64;
+        for (found, target) in solutions.iter().zip(&targets) {
+            let mut any = false;
+            for c in found {
+                let v = verify(&robot, c, target, &check);
+                worst_p = worst_p.max(v.position_err_m);
+                worst_r = worst_r.max(v.orientation_err_rad);
+                any |= v.passed();
+            }
+            branches += found.len();
+            ok += usize::from(any);
+        }
+        rows.push(serde_json::json!({
+            "robot": kind.name(),
+            "method": method,
+            "poses": POSES,
+            "solved": ok,
+            "success_rate": ok as f64 / POSES as f64,
+            "mean_branches": branches as f64 / POSES as f64,
+            "worst_position_err_m": worst_p,
+            "worst_orientation_err_rad": worst_r,
+            "mean_time_per_query_us": per_query_us,
+        }));
+    }
+    let mut md = format!(
+        "IK round trips: {POSES} targets per row, each FK of a random in-limit configuration \
+         (reachable by construction), verified at 1e-9 m / 1e-9 rad. MAU closed-form rows solve \
+         the arm from the true base pose; DLS rows are whole-body from a random start with \
+         seeded restarts. Times are single-threaded wall time per query, this machine.\n\n\
+         | robot | method | solved | mean branches | worst pos err (m) | worst ori err (rad) | time/query (µs) |\n\
+         |---|---|---|---|---|---|---|\n"
+    );
+    for r in &rows {
+        md.push_str(&format!(
+            "| {} | {} | {}/{} | {:.2} | {:.1e} | {:.1e} | {:.2} |\n",
+            r["robot"].as_str().unwrap_or(""),
+            r["method"].as_str().unwrap_or(""),
+            r["solved"],
+            r["poses"],
+            r["mean_branches"].as_f64().unwrap_or(f64::NAN),
+            r["worst_position_err_m"].as_f64().unwrap_or(f64::NAN),
+            r["worst_orientation_err_rad"].as_f64().unwrap_or(f64::NAN),
+            r["mean_time_per_query_us"].as_f64().unwrap_or(f64::NAN),
+        ));
+    }
+    Ok(crate::demo::StageReport {
+        markdown: md,
+        json: serde_json::json!({ "ik_round_trips": rows }),
+    })
+}
