@@ -32,6 +32,15 @@ enum Command {
     Ik(cli::kinematics::IkArgs),
     /// Run every stage of the loop on small defaults and write reports/demo.{md,json}.
     Demo(demo::DemoArgs),
+    /// Train a network from an experiment config.
+    #[command(subcommand)]
+    Train(cli::train::TrainCommand),
+    /// Produce an evaluation report (the paper's tables, ours beside them).
+    #[command(subcommand)]
+    Eval(cli::eval::EvalCommand),
+    /// Run a benchmark and write its JSON + Markdown report.
+    #[command(subcommand)]
+    Bench(cli::bench::BenchCommand),
 }
 
 fn main() -> ExitCode {
@@ -47,6 +56,9 @@ fn main() -> ExitCode {
         Command::Fk(args) => cli::kinematics::fk(&args),
         Command::Ik(args) => cli::kinematics::ik(&args),
         Command::Demo(args) => demo::run(&args),
+        Command::Train(cmd) => match cmd {},
+        Command::Eval(cmd) => match cmd {},
+        Command::Bench(cmd) => match cmd {},
     };
     match result {
         Ok(code) => code,
