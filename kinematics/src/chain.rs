@@ -92,6 +92,16 @@ impl Frame {
         }
     }
 
+    /// Tx(x)·Ty(y)·Rz(yaw): a pose on the floor plane.
+    #[inline]
+    pub(crate) fn planar(x: f64, y: f64, yaw: f64) -> Self {
+        let (s, c) = yaw.sin_cos();
+        Self {
+            r: Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0),
+            p: Vector3::new(x, y, 0.0),
+        }
+    }
+
     pub(crate) fn from_pose(pose: &Pose) -> Self {
         Self {
             r: *pose.rotation.to_rotation_matrix().matrix(),

@@ -37,7 +37,7 @@ impl Default for DlsOptions {
             },
             max_iterations: 100,
             restarts: 16,
-            initial_damping: 1e-3,
+            initial_damping: 0.1,
             seed: 0,
             orientation_weight_m: 0.3,
         }
@@ -60,6 +60,8 @@ pub struct DlsSolution {
 }
 
 const MIN_DAMPING: f64 = 1e-12;
+/// Iterations over which the cost must at least halve, or the attempt is abandoned.
+const STAGNATION_WINDOW: usize = 10;
 const MAX_DAMPING: f64 = 1e6;
 
 impl Robot {
@@ -132,10 +134,20 @@ impl Robot {
         let mut cost = err.norm_squared();
         let mut lambda = options.initial_damping;
         let mut used = 0;
+        let mut window_cost = cost;
         while used < options.max_iterations {
             let (pos, ori) = pose_error(&pose, target);
             if pos <= options.tolerance.position_m && ori <= options.tolerance.orientation_rad {
                 return ((pos, ori), used);
+            }
+            // A local minimum (often pressed against a joint limit) creeps instead of converging;
+            // near a solution LM converges quadratically. Less than halving the cost over a
+            // window of iterations means stuck: give the iterations to a restart instead.
+            if used > 0 && used % STAGNATION_WINDOW == 0 {
+                if cost > 0.5 * window_cost {
+                    break;
+                }
+                window_cost = cost;
             }
             used += 1;
             let (mut j, _) = self.jacobian_buf(&q.as_slice()[..n]);

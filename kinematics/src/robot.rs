@@ -139,6 +139,10 @@ pub struct Robot {
     base: Option<PlanarBase>,
     /// The arm's closed-form IK geometry, when the arm is UR-shaped.
     ur: Option<UrGeometry>,
+    /// `world_from_arm_base` and `flange_from_tool` as matrices, cached for FK.
+    mount_frame: Frame,
+    tool_frame: Frame,
+    chassis_mount_frame: Frame,
 }
 
 impl Robot {
@@ -165,7 +169,20 @@ impl Robot {
             world_from_arm_base: Pose::identity(),
             flange_from_tool: Pose::identity(),
             base: None,
+            mount_frame: Frame::identity(),
+            tool_frame: Frame::identity(),
+            chassis_mount_frame: Frame::identity(),
         }
+    }
+
+    /// Recomputes the cached frames after the mount or tool changed.
+    fn with_cached_frames(mut self) -> Self {
+        self.mount_frame = Frame::from_pose(&self.world_from_arm_base);
+        self.tool_frame = Frame::from_pose(&self.flange_from_tool);
+        if let Some(base) = &self.base {
+            self.chassis_mount_frame = Frame::from_pose(&base.chassis_from_arm_base);
+        }
+        self
     }
 
     /// SAU: UR10e on a [`SAU_PEDESTAL_M`] pedestal at the world origin, cutting tool TCP
@@ -177,6 +194,7 @@ impl Robot {
             flange_from_tool: Isometry3::translation(0.0, 0.0, SAU_CUTTER_TCP_M),
             ..Self::ur10e()
         }
+        .with_cached_frames()
     }
 
     /// MAU: MiR100 chassis (x, y, ψ) on the floor, UR10e base [`MAU_ARM_FORWARD_M`] forward of
@@ -200,6 +218,7 @@ impl Robot {
             }),
             ..Self::ur10e()
         }
+        .with_cached_frames()
     }
 
     /// The same robot with the MAU base confined to a floor region (x and y limits, metres).
@@ -214,7 +233,7 @@ impl Robot {
     /// The same robot with another tool (`flange_from_tool`).
     pub fn with_tool(mut self, flange_from_tool: Pose) -> Self {
         self.flange_from_tool = flange_from_tool;
-        self
+        self.with_cached_frames()
     }
 
     /// Which robot this is.
@@ -306,23 +325,20 @@ impl Robot {
     #[inline]
     fn world_from_arm_base_frame(&self, config: &[f64]) -> Frame {
         match &self.base {
-            None => Frame::from_pose(&self.world_from_arm_base),
-            Some(base) => {
+            None => self.mount_frame,
+            Some(_) => {
                 let n = self.arm.dof();
-                let chassis =
-                    PlanarBase::world_from_chassis(config[n], config[n + 1], config[n + 2]);
-                Frame::from_pose(&(chassis * base.chassis_from_arm_base))
+                Frame::planar(config[n], config[n + 1], config[n + 2])
+                    .then(&self.chassis_mount_frame)
             }
         }
     }
 
     #[inline]
     pub(crate) fn fk_frame(&self, config: &[f64]) -> Frame {
-        let world_from_base = self.world_from_arm_base_frame(config);
-        let tool = Frame::from_pose(&self.flange_from_tool);
-        world_from_base
+        self.world_from_arm_base_frame(config)
             .then(&self.arm.fk_frame(&config[..self.arm.dof()]))
-            .then(&tool)
+            .then(&self.tool_frame)
     }
 
     /// `world_from_tool` for a configuration.
@@ -377,7 +393,7 @@ impl Robot {
             axes[i] = (frame.r.column(2).into_owned(), frame.p);
             frame = frame.then(&self.arm.link(i, theta));
         }
-        let tool = frame.then(&Frame::from_pose(&self.flange_from_tool));
+        let tool = frame.then(&self.tool_frame);
         let mut j = JacobianBuf::zeros();
         for (i, (z, p)) in axes.iter().enumerate().take(n) {
             let v = z.cross(&(tool.p - p));
@@ -425,7 +441,7 @@ impl Robot {
                 self.name()
             )));
         }
-        self.ik_arm(&Frame::from_pose(&self.world_from_arm_base), target, 0.0)
+        self.ik_arm(&self.mount_frame, target, 0.0)
     }
 
     /// Closed-form branches of the MAU's arm, `[q1..q6]`, with the chassis at
@@ -461,11 +477,10 @@ impl Robot {
         check_finite("target pose", &[t.x, t.y, t.z])?;
         let c = target.rotation.coords;
         check_finite("target orientation", &[c.x, c.y, c.z, c.w])?;
-        let tool = Frame::from_pose(&self.flange_from_tool);
         let base_from_flange = world_from_arm_base
             .inverse()
             .then(&Frame::from_pose(target))
-            .then(&tool.inverse());
+            .then(&self.tool_frame.inverse());
         analytic::solve(ur, &self.arm, &base_from_flange, q6_hint).map_err(|why| {
             Error::Unreachable {
                 target: Box::new(*target),

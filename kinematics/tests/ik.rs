@@ -225,8 +225,10 @@ fn refine_polishes_a_perturbed_solution() {
                 .map(|v| v + 0.05 * (rand::RngExt::random::<f64>(&mut rng) - 0.5))
                 .collect();
             robot.clamp_to_limits(&mut noisy);
+            // Small initial damping: the start is near the solution.
             let options = DlsOptions {
                 max_iterations: 8,
+                initial_damping: 1e-4,
                 tolerance: Tolerance {
                     position_m: 1e-12,
                     orientation_rad: 1e-12,
