@@ -34,7 +34,12 @@ pub struct StageReport {
 type Stage = (&'static str, fn(&DemoArgs) -> Result<StageReport>);
 
 /// The stages in the order the loop runs them.
-const STAGES: &[Stage] = &[("kinematics", crate::cli::kinematics::demo_stage)];
+const STAGES: &[Stage] = &[
+    ("kinematics", crate::cli::kinematics::demo_stage),
+    ("planning", crate::cli::world::demo_stage),
+    ("perception", crate::cli::predicates::demo_stage),
+    ("kinn", crate::cli::kinn::demo_stage),
+];
 
 /// `unbolt demo`.
 pub fn run(args: &DemoArgs) -> Result<ExitCode> {

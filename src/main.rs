@@ -32,6 +32,13 @@ enum Command {
     Ik(cli::kinematics::IkArgs),
     /// Run every stage of the loop on small defaults and write reports/demo.{md,json}.
     Demo(demo::DemoArgs),
+    /// Generate a synthetic camera and/or force dataset (Parquet + manifest) under data/<name>.
+    Gen(cli::r#gen::GenArgs),
+    /// Plan: generate a pack problem (--pack ... --write-problem), or plan a problem and print
+    /// the plan in IPC format (statistics as JSON on stderr or in --stats).
+    Plan(cli::world::PlanArgs),
+    /// Check a plan against a domain and problem: exit 0 when valid, 1 with the reasons.
+    Check(cli::world::CheckArgs),
     /// Train a network from an experiment config.
     #[command(subcommand)]
     Train(cli::train::TrainCommand),
@@ -41,6 +48,9 @@ enum Command {
     /// Run a benchmark and write its JSON + Markdown report.
     #[command(subcommand)]
     Bench(cli::bench::BenchCommand),
+    /// Use a trained KINN model (pose → configuration).
+    #[command(subcommand)]
+    Kinn(cli::kinn::KinnCommand),
 }
 
 fn main() -> ExitCode {
@@ -56,9 +66,13 @@ fn main() -> ExitCode {
         Command::Fk(args) => cli::kinematics::fk(&args),
         Command::Ik(args) => cli::kinematics::ik(&args),
         Command::Demo(args) => demo::run(&args),
-        Command::Train(cmd) => match cmd {},
-        Command::Eval(cmd) => match cmd {},
-        Command::Bench(cmd) => match cmd {},
+        Command::Plan(args) => cli::world::plan(&args),
+        Command::Check(args) => cli::world::check(&args),
+        Command::Gen(args) => cli::r#gen::run(&args),
+        Command::Train(cmd) => cli::train::run(&cmd),
+        Command::Eval(cmd) => cli::eval::run(&cmd),
+        Command::Bench(cmd) => cli::bench::run(&cmd),
+        Command::Kinn(cmd) => cli::kinn::run(&cmd),
     };
     match result {
         Ok(code) => code,

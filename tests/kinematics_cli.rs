@@ -39,7 +39,11 @@ fn ik_round_trips_through_fk_for_every_robot() {
     let cases = [
         ("ur10e", "0.3,-1.1,1.3,-0.4,1.2,0.5", vec![]),
         ("sau", "-0.7,-1.6,1.9,-1.9,-1.5,0.2", vec![]),
-        ("mau", "0.2,-1.3,1.6,-1.8,-1.6,0.1,0.5,-0.3,0.4", vec!["--method", "dls"]),
+        (
+            "mau",
+            "0.2,-1.3,1.6,-1.8,-1.6,0.1,0.5,-0.3,0.4",
+            vec!["--method", "dls"],
+        ),
         (
             "mau",
             "0.2,-1.3,1.6,-1.8,-1.6,0.1,0.5,-0.3,0.4",
@@ -50,7 +54,11 @@ fn ik_round_trips_through_fk_for_every_robot() {
         let fk = json(&unbolt(&["fk", "--robot", robot, "--q", q]));
         let mut pose: Vec<f64> = serde_json::from_value(fk["position_m"].clone()).unwrap();
         pose.extend(serde_json::from_value::<Vec<f64>>(fk["rpy_rad"].clone()).unwrap());
-        let pose = pose.iter().map(|v| format!("{v:.17}")).collect::<Vec<_>>().join(",");
+        let pose = pose
+            .iter()
+            .map(|v| format!("{v:.17}"))
+            .collect::<Vec<_>>()
+            .join(",");
         let mut args = vec!["ik", "--robot", robot, "--pose", &pose];
         args.extend(extra.iter().copied());
         let ik = json(&unbolt(&args));
@@ -66,11 +74,31 @@ fn ik_round_trips_through_fk_for_every_robot() {
 #[test]
 fn bad_arguments_name_the_problem() {
     let cases: [(&[&str], &str); 5] = [
-        (&["fk", "--robot", "mau", "--q", "0,0,0"], "9 degrees of freedom, got 3"),
+        (
+            &["fk", "--robot", "mau", "--q", "0,0,0"],
+            "9 degrees of freedom, got 3",
+        ),
         (&["fk", "--robot", "ur5", "--q", "0"], "unknown robot"),
-        (&["ik", "--robot", "sau", "--pose", "nan,0,1,0,0,0"], "not finite"),
-        (&["ik", "--robot", "sau", "--pose", "4,0,1,0,0,0"], "unreachable"),
-        (&["ik", "--robot", "mau", "--pose", "1,0,1,0,0,0", "--method", "analytic"], "--base"),
+        (
+            &["ik", "--robot", "sau", "--pose", "nan,0,1,0,0,0"],
+            "not finite",
+        ),
+        (
+            &["ik", "--robot", "sau", "--pose", "4,0,1,0,0,0"],
+            "unreachable",
+        ),
+        (
+            &[
+                "ik",
+                "--robot",
+                "mau",
+                "--pose",
+                "1,0,1,0,0,0",
+                "--method",
+                "analytic",
+            ],
+            "--base",
+        ),
     ];
     for (args, needle) in cases {
         let out = unbolt(args);
@@ -86,7 +114,13 @@ fn ik_batch_reports_every_row_and_names_malformed_lines() {
     let input = dir.path().join("poses.csv");
     let output = dir.path().join("solutions.csv");
     // Row 2 is reachable (FK of a configuration), row 3 is 4 m away.
-    let fk = json(&unbolt(&["fk", "--robot", "sau", "--q", "0.4,-1.2,1.1,-1.5,-1.4,0.3"]));
+    let fk = json(&unbolt(&[
+        "fk",
+        "--robot",
+        "sau",
+        "--q",
+        "0.4,-1.2,1.1,-1.5,-1.4,0.3",
+    ]));
     let p: Vec<f64> = serde_json::from_value(fk["position_m"].clone()).unwrap();
     let r: Vec<f64> = serde_json::from_value(fk["rpy_rad"].clone()).unwrap();
     let text = format!(
@@ -95,11 +129,20 @@ fn ik_batch_reports_every_row_and_names_malformed_lines() {
     );
     std::fs::write(&input, text).unwrap();
     let args = [
-        "ik", "--robot", "sau", "--input", input.to_str().unwrap(), "--output",
+        "ik",
+        "--robot",
+        "sau",
+        "--input",
+        input.to_str().unwrap(),
+        "--output",
         output.to_str().unwrap(),
     ];
     let out = unbolt(&args);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let mut reader = csv::Reader::from_path(&output).unwrap();
     let header = reader.headers().unwrap().clone();
     let status = header.iter().position(|h| h == "status").unwrap();
@@ -111,11 +154,18 @@ fn ik_batch_reports_every_row_and_names_malformed_lines() {
 
     // A malformed row is an error naming file and line; the previous output is untouched.
     let before = std::fs::read(&output).unwrap();
-    std::fs::write(&input, "x,y,z,roll,pitch,yaw\n0.5,0,1,0,0,0\n0.5,zero,1,0,0,0\n").unwrap();
+    std::fs::write(
+        &input,
+        "x,y,z,roll,pitch,yaw\n0.5,0,1,0,0,0\n0.5,zero,1,0,0,0\n",
+    )
+    .unwrap();
     let out = unbolt(&args);
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("poses.csv:3") && stderr.contains("column y"), "{stderr}");
+    assert!(
+        stderr.contains("poses.csv:3") && stderr.contains("column y"),
+        "{stderr}"
+    );
     assert_eq!(std::fs::read(&output).unwrap(), before);
 
     std::fs::write(&input, "x,y,z,roll,pitch\n0.5,0,1,0,0\n").unwrap();

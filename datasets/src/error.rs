@@ -35,6 +35,95 @@ pub enum Error {
         /// The directory.
         path: PathBuf,
     },
+    /// A Parquet file could not be read or written.
+    #[error("{}: parquet: {source}", path.display())]
+    Parquet {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        source: parquet::errors::ParquetError,
+    },
+    /// Arrow data could not be built or read.
+    #[error("{}: arrow: {source}", path.display())]
+    Arrow {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        source: arrow::error::ArrowError,
+    },
+    /// A JSON file (manifest, generator parameters) could not be parsed or written.
+    #[error("{}: json: {source}", path.display())]
+    Json {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        source: serde_json::Error,
+    },
+    /// A file's columns are not the ones its kind of dataset has.
+    #[error("{}: wrong schema: {reason}", path.display())]
+    Schema {
+        /// The file.
+        path: PathBuf,
+        /// What was expected and what was found.
+        reason: String,
+    },
+    /// A file's content hash is not the one the manifest records.
+    #[error(
+        "{}: content hash mismatch: the manifest records sha256 {expected}, the file has {found}",
+        path.display()
+    )]
+    HashMismatch {
+        /// The file.
+        path: PathBuf,
+        /// Hash recorded in the manifest.
+        expected: String,
+        /// Hash of the file on disk.
+        found: String,
+    },
+    /// A file holds a different number of rows than the manifest records.
+    #[error("{}: the manifest records {expected} rows, the file has {found}", path.display())]
+    RowCount {
+        /// The file.
+        path: PathBuf,
+        /// Rows recorded in the manifest.
+        expected: u64,
+        /// Rows in the file.
+        found: u64,
+    },
+    /// One row of a file is malformed (bad PNG, NaN label, unknown class, bad parameters).
+    #[error("{}: row {row} ({sample_id}): {reason}", path.display())]
+    BadRow {
+        /// The file.
+        path: PathBuf,
+        /// Row number within the file, from 0.
+        row: usize,
+        /// The row's sample id (empty when unreadable).
+        sample_id: String,
+        /// What was wrong.
+        reason: String,
+    },
+    /// A dataset directory already exists where a new one was asked for.
+    #[error("{}: a dataset already exists here; choose another directory or append to it", path.display())]
+    Exists {
+        /// The directory.
+        path: PathBuf,
+    },
+    /// A dataset holds no files of the requested kind.
+    #[error("{}: the manifest lists no {kind} files", path.display())]
+    NoSuchKind {
+        /// The dataset directory.
+        path: PathBuf,
+        /// The kind asked for (`vision` or `force`).
+        kind: String,
+    },
+    /// A generation request or a generator parameter is out of range.
+    #[error("invalid {field}: {reason}")]
+    InvalidSpec {
+        /// The field.
+        field: String,
+        /// What was expected and what was found.
+        reason: String,
+    },
 }
 
 impl Error {

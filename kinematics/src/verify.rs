@@ -256,14 +256,14 @@ pub fn verify(
     let reached = robot.fk_unchecked(config);
     let (position_err_m, orientation_err_rad) = pose_error(&reached, target);
     let tol = options.tolerance;
-    // `!(a <= b)` so that a NaN target fails too.
-    if !(position_err_m <= tol.position_m) {
+    // A NaN error (a NaN target) fails too.
+    if position_err_m.is_nan() || position_err_m > tol.position_m {
         violations.push(Violation::Position {
             error_m: position_err_m,
             tolerance_m: tol.position_m,
         });
     }
-    if !(orientation_err_rad <= tol.orientation_rad) {
+    if orientation_err_rad.is_nan() || orientation_err_rad > tol.orientation_rad {
         violations.push(Violation::Orientation {
             error_rad: orientation_err_rad,
             tolerance_rad: tol.orientation_rad,

@@ -2,6 +2,10 @@
 
 pub mod bench;
 pub mod eval;
+pub mod r#gen;
 pub mod kinematics;
+pub mod kinn;
+pub mod predicates;
 pub mod progress;
 pub mod train;
+pub mod world;

@@ -1,0 +1,260 @@
+//! The dataset manifest: `data/<dataset>/manifest.json` lists every Parquet file of the
+//! dataset with its row count, size and SHA-256. Files are written once; appending writes new
+//! files and then a new manifest (atomically), so a reader sees the old dataset or the new one.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::artifacts::{sha256_hex, write_atomic};
+use crate::distribution::{Distribution, SampleKind};
+use crate::error::{Error, Result};
+
+/// File name of the manifest inside a dataset directory.
+pub const MANIFEST_FILE: &str = "manifest.json";
+/// The `format` field of every manifest.
+pub const MANIFEST_FORMAT: &str = "unbolt-dataset";
+/// The manifest format version this crate writes and reads.
+pub const MANIFEST_VERSION: u32 = 1;
+
+/// Row counts per split.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SplitCounts {
+    /// Training rows.
+    pub train: u64,
+    /// Validation rows.
+    pub val: u64,
+    /// Test rows.
+    pub test: u64,
+}
+
+impl SplitCounts {
+    /// All rows.
+    pub fn total(&self) -> u64 {
+        self.train + self.val + self.test
+    }
+}
+
+/// How a file's samples were generated, so that any of them can be regenerated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GeneratorBlock {
+    /// The distribution.
+    pub distribution: Distribution,
+    /// The seed.
+    pub seed: u64,
+    /// Index of the file's first sample.
+    pub first_index: u64,
+    /// Number of samples (indices `first_index..first_index + count`).
+    pub count: u64,
+}
+
+/// One Parquet file of a dataset.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ManifestFile {
+    /// Path relative to the dataset directory.
+    pub path: String,
+    /// Vision or force samples.
+    pub kind: SampleKind,
+    /// Number of rows.
+    pub rows: u64,
+    /// Size in bytes.
+    pub bytes: u64,
+    /// SHA-256 of the file's content (hex).
+    pub sha256: String,
+    /// Where its samples came from (`synthetic:lab`, `relabel`, …).
+    pub source: String,
+    /// Runs its samples were taken from (empty for synthetic data).
+    pub source_runs: Vec<String>,
+    /// Rows per split.
+    pub splits: SplitCounts,
+    /// The generator block, for synthetic files.
+    pub generator: Option<GeneratorBlock>,
+}
+
+/// A dataset's manifest.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    /// Always [`MANIFEST_FORMAT`].
+    pub format: String,
+    /// Format version ([`MANIFEST_VERSION`]).
+    pub format_version: u32,
+    /// The dataset's name (its directory name when created).
+    pub dataset: String,
+    /// Number of times the manifest has been written (every new file rewrites it).
+    pub revision: u64,
+    /// The files, in the order they were added.
+    pub files: Vec<ManifestFile>,
+}
+
+impl Manifest {
+    /// An empty manifest for a new dataset.
+    pub fn new(dataset: impl Into<String>) -> Self {
+        Self {
+            format: MANIFEST_FORMAT.to_string(),
+            format_version: MANIFEST_VERSION,
+            dataset: dataset.into(),
+            revision: 0,
+            files: Vec::new(),
+        }
+    }
+
+    /// Path of the manifest of the dataset in `dir`.
+    pub fn path(dir: &Path) -> PathBuf {
+        dir.join(MANIFEST_FILE)
+    }
+
+    /// Whether `dir` holds a dataset.
+    pub fn exists(dir: &Path) -> bool {
+        Self::path(dir).is_file()
+    }
+
+    /// Reads and checks the manifest of the dataset in `dir`.
+    pub fn read(dir: &Path) -> Result<Self> {
+        let path = Self::path(dir);
+        let bytes = fs::read(&path).map_err(Error::io(&path))?;
+        Self::from_bytes(&path, &bytes)
+    }
+
+    fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Self> {
+        let manifest: Manifest = serde_json::from_slice(bytes).map_err(|source| Error::Json {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let corrupt = |reason: String| Error::Corrupt {
+            path: path.to_path_buf(),
+            reason,
+        };
+        if manifest.format != MANIFEST_FORMAT {
+            return Err(corrupt(format!(
+                "format is `{}`, expected `{MANIFEST_FORMAT}`",
+                manifest.format
+            )));
+        }
+        if manifest.format_version != MANIFEST_VERSION {
+            return Err(corrupt(format!(
+                "format version {} is not supported (this build reads {MANIFEST_VERSION})",
+                manifest.format_version
+            )));
+        }
+        let mut seen = std::collections::BTreeSet::new();
+        for f in &manifest.files {
+            if f.path.contains('/') || f.path.contains('\\') || f.path.starts_with('.') {
+                return Err(corrupt(format!(
+                    "file path `{}` must be a plain file name inside the dataset directory",
+                    f.path
+                )));
+            }
+            if !seen.insert(f.path.as_str()) {
+                return Err(corrupt(format!("file `{}` is listed twice", f.path)));
+            }
+            if f.splits.total() != f.rows {
+                return Err(corrupt(format!(
+                    "file `{}`: split counts add up to {}, rows are {}",
+                    f.path,
+                    f.splits.total(),
+                    f.rows
+                )));
+            }
+            if f.sha256.len() != 64 || !f.sha256.bytes().all(|b| b.is_ascii_hexdigit()) {
+                return Err(corrupt(format!(
+                    "file `{}`: `{}` is not a SHA-256",
+                    f.path, f.sha256
+                )));
+            }
+        }
+        Ok(manifest)
+    }
+
+    /// The manifest's canonical JSON (what is written to disk).
+    pub fn to_json(&self) -> Vec<u8> {
+        let mut bytes = serde_json::to_vec_pretty(self).unwrap_or_default();
+        bytes.push(b'\n');
+        bytes
+    }
+
+    /// SHA-256 of the manifest's canonical JSON: the dataset's identity in model cards.
+    pub fn sha256(&self) -> String {
+        sha256_hex(&self.to_json())
+    }
+
+    /// Writes `dir/manifest.json` atomically.
+    pub fn write(&self, dir: &Path) -> Result<()> {
+        write_atomic(&Self::path(dir), &self.to_json())
+    }
+
+    /// Files of one kind, in order.
+    pub fn files_of(&self, kind: SampleKind) -> impl Iterator<Item = &ManifestFile> {
+        self.files.iter().filter(move |f| f.kind == kind)
+    }
+
+    /// Total rows of one kind.
+    pub fn rows(&self, kind: SampleKind) -> u64 {
+        self.files_of(kind).map(|f| f.rows).sum()
+    }
+
+    /// Rows per split of one kind.
+    pub fn split_counts(&self, kind: SampleKind) -> SplitCounts {
+        self.files_of(kind)
+            .fold(SplitCounts::default(), |acc, f| SplitCounts {
+                train: acc.train + f.splits.train,
+                val: acc.val + f.splits.val,
+                test: acc.test + f.splits.test,
+            })
+    }
+
+    /// The first generator index not yet used by `distribution` and `seed` in files of `kind`.
+    pub fn next_index(&self, kind: SampleKind, distribution: Distribution, seed: u64) -> u64 {
+        self.files_of(kind)
+            .filter_map(|f| f.generator)
+            .filter(|g| g.distribution == distribution && g.seed == seed)
+            .map(|g| g.first_index + g.count)
+            .max()
+            .unwrap_or(0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn manifest_round_trips_and_rejects_bad_paths() {
+        let mut m = Manifest::new("t");
+        m.files.push(ManifestFile {
+            path: "vision-00000.parquet".to_string(),
+            kind: SampleKind::Vision,
+            rows: 3,
+            bytes: 10,
+            sha256: "0".repeat(64),
+            source: "synthetic:lab".to_string(),
+            source_runs: vec![],
+            splits: SplitCounts {
+                train: 2,
+                val: 1,
+                test: 0,
+            },
+            generator: Some(GeneratorBlock {
+                distribution: Distribution::Lab,
+                seed: 1,
+                first_index: 0,
+                count: 3,
+            }),
+        });
+        let json = m.to_json();
+        let back = Manifest::from_bytes(Path::new("m.json"), &json).unwrap();
+        assert_eq!(back, m);
+        assert_eq!(back.next_index(SampleKind::Vision, Distribution::Lab, 1), 3);
+        assert_eq!(
+            back.next_index(SampleKind::Vision, Distribution::Line, 1),
+            0
+        );
+        m.files[0].path = "../x.parquet".to_string();
+        let err = Manifest::from_bytes(Path::new("m.json"), &m.to_json()).unwrap_err();
+        assert!(err.to_string().contains("m.json"), "{err}");
+    }
+}

@@ -1,0 +1,707 @@
+//! Arrow schemas of the two sample kinds and the conversion of samples to and from record
+//! batches and Parquet files.
+
+use std::fs::File;
+use std::path::Path;
+use std::sync::Arc;
+
+use arrow::array::{
+    Array, ArrayRef, BinaryArray, BooleanArray, FixedSizeListArray, Float32Array, Float64Array,
+    Int32Array, ListArray, RecordBatch, StringArray, UInt32Array, UInt64Array,
+};
+use arrow::buffer::OffsetBuffer;
+use arrow::datatypes::{DataType, Field, Schema, SchemaRef};
+use parquet::arrow::ArrowWriter;
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::basic::{Compression, Encoding, ZstdLevel};
+use parquet::file::properties::WriterProperties;
+use parquet::schema::types::ColumnPath;
+
+use crate::distribution::{SampleKind, Split};
+use crate::error::{Error, Result};
+use crate::force::{
+    ForceLabels, ForceOutcome, ForceParams, ForceSample, Misalignment, WRENCH_CHANNELS,
+};
+use crate::rgb::RgbImage;
+use crate::vision::{
+    ObstacleKind, RustLevel, ScrewClass, ScrewPose, VisionLabels, VisionParams, VisionSample,
+};
+
+/// Key of the Parquet key-value metadata entry naming the sample kind.
+pub const KIND_METADATA_KEY: &str = "unbolt.kind";
+/// Key of the Parquet key-value metadata entry holding the schema version.
+pub const SCHEMA_VERSION_KEY: &str = "unbolt.schema_version";
+/// Schema version written into every file.
+pub const SCHEMA_VERSION: &str = "1";
+
+fn f(name: &str, dt: DataType, nullable: bool) -> Field {
+    Field::new(name, dt, nullable)
+}
+
+fn wrench_type() -> DataType {
+    DataType::List(Arc::new(Field::new(
+        "item",
+        DataType::FixedSizeList(
+            Arc::new(Field::new("item", DataType::Float32, false)),
+            WRENCH_CHANNELS as i32,
+        ),
+        false,
+    )))
+}
+
+fn schema_metadata(kind: SampleKind) -> std::collections::HashMap<String, String> {
+    [
+        (KIND_METADATA_KEY.to_string(), kind.name().to_string()),
+        (SCHEMA_VERSION_KEY.to_string(), SCHEMA_VERSION.to_string()),
+    ]
+    .into_iter()
+    .collect()
+}
+
+/// The Arrow schema of vision files.
+pub fn vision_schema() -> SchemaRef {
+    use DataType::*;
+    Arc::new(Schema::new_with_metadata(
+        vec![
+            f("sample_id", Utf8, false),
+            f("source", Utf8, false),
+            f("split", Utf8, false),
+            f("seed", UInt64, true),
+            f("index", UInt64, true),
+            f("image_png", Binary, false),
+            f("image_width", UInt32, false),
+            f("image_height", UInt32, false),
+            f("screw_x_m", Float64, false),
+            f("screw_y_m", Float64, false),
+            f("screw_z_m", Float64, false),
+            f("screw_tilt_x_rad", Float64, false),
+            f("screw_tilt_y_rad", Float64, false),
+            f("screw_yaw_rad", Float64, false),
+            f("class_index", Int32, false),
+            f("class", Utf8, false),
+            f("sleeve", Utf8, false),
+            f("rust_index", Int32, false),
+            f("rust", Utf8, false),
+            f("rust_coverage", Float32, false),
+            f("obstacle", Utf8, false),
+            f("obstructed", Boolean, false),
+            f("obstacle_coverage", Float32, false),
+            f("aligned", Boolean, false),
+            f("alignment_quality", Float32, false),
+            f("pattern_visible", Boolean, false),
+            f("head_in_frame", Float32, false),
+            f("params_json", Utf8, true),
+        ],
+        schema_metadata(SampleKind::Vision),
+    ))
+}
+
+/// The Arrow schema of force files.
+pub fn force_schema() -> SchemaRef {
+    use DataType::*;
+    Arc::new(Schema::new_with_metadata(
+        vec![
+            f("sample_id", Utf8, false),
+            f("source", Utf8, false),
+            f("split", Utf8, false),
+            f("seed", UInt64, true),
+            f("index", UInt64, true),
+            f("steps", UInt32, false),
+            f("wrench", wrench_type(), false),
+            f("dx_m", Float64, false),
+            f("dy_m", Float64, false),
+            f("dz_m", Float64, false),
+            f("tilt_x_rad", Float64, false),
+            f("tilt_y_rad", Float64, false),
+            f("yaw_rad", Float64, false),
+            f("outcome", Utf8, false),
+            f("seated", Boolean, false),
+            f("screw_out", Boolean, false),
+            f("seated_step", Int32, true),
+            f("params_json", Utf8, true),
+        ],
+        schema_metadata(SampleKind::Force),
+    ))
+}
+
+/// The schema of a kind.
+pub fn schema_of(kind: SampleKind) -> SchemaRef {
+    match kind {
+        SampleKind::Vision => vision_schema(),
+        SampleKind::Force => force_schema(),
+    }
+}
+
+fn arrow_err(path: &Path) -> impl FnOnce(arrow::error::ArrowError) -> Error + '_ {
+    move |source| Error::Arrow {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+fn strings<'a>(it: impl Iterator<Item = &'a str>) -> ArrayRef {
+    Arc::new(StringArray::from_iter_values(it))
+}
+
+fn opt_u64(it: impl Iterator<Item = Option<u64>>) -> ArrayRef {
+    Arc::new(UInt64Array::from_iter(it))
+}
+
+fn f64s(it: impl Iterator<Item = f64>) -> ArrayRef {
+    Arc::new(Float64Array::from_iter_values(it))
+}
+
+fn f32s(it: impl Iterator<Item = f32>) -> ArrayRef {
+    Arc::new(Float32Array::from_iter_values(it))
+}
+
+fn bools(it: impl Iterator<Item = bool>) -> ArrayRef {
+    Arc::new(BooleanArray::from_iter(it.map(Some)))
+}
+
+fn params_json<T: serde::Serialize>(path: &Path, p: Option<&T>) -> Result<Option<String>> {
+    p.map(|p| {
+        serde_json::to_string(p).map_err(|source| Error::Json {
+            path: path.to_path_buf(),
+            source,
+        })
+    })
+    .transpose()
+}
+
+/// Encodes vision samples as one record batch (`path` names the file in errors).
+pub fn vision_batch(path: &Path, samples: &[VisionSample]) -> Result<RecordBatch> {
+    let pngs = samples
+        .iter()
+        .map(|s| {
+            s.image.to_png().map_err(|e| Error::BadRow {
+                path: path.to_path_buf(),
+                row: 0,
+                sample_id: s.sample_id.clone(),
+                reason: format!("PNG encoding failed: {e}"),
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let params = samples
+        .iter()
+        .map(|s| params_json(path, s.params.as_ref()))
+        .collect::<Result<Vec<_>>>()?;
+    let l = |s: &VisionSample| s.labels;
+    let columns: Vec<ArrayRef> = vec![
+        strings(samples.iter().map(|s| s.sample_id.as_str())),
+        strings(samples.iter().map(|s| s.source.as_str())),
+        strings(samples.iter().map(|s| s.split.name())),
+        opt_u64(samples.iter().map(|s| s.params.as_ref().map(|p| p.seed))),
+        opt_u64(samples.iter().map(|s| s.params.as_ref().map(|p| p.index))),
+        Arc::new(BinaryArray::from_iter_values(pngs.iter())),
+        Arc::new(UInt32Array::from_iter_values(
+            samples.iter().map(|s| s.image.width),
+        )),
+        Arc::new(UInt32Array::from_iter_values(
+            samples.iter().map(|s| s.image.height),
+        )),
+        f64s(samples.iter().map(|s| l(s).pose.x_m)),
+        f64s(samples.iter().map(|s| l(s).pose.y_m)),
+        f64s(samples.iter().map(|s| l(s).pose.z_m)),
+        f64s(samples.iter().map(|s| l(s).pose.tilt_x_rad)),
+        f64s(samples.iter().map(|s| l(s).pose.tilt_y_rad)),
+        f64s(samples.iter().map(|s| l(s).pose.yaw_rad)),
+        Arc::new(Int32Array::from_iter_values(
+            samples.iter().map(|s| l(s).class.index() as i32),
+        )),
+        strings(samples.iter().map(|s| l(s).class.name())),
+        strings(samples.iter().map(|s| l(s).class.sleeve().name())),
+        Arc::new(Int32Array::from_iter_values(
+            samples.iter().map(|s| l(s).rust.index() as i32),
+        )),
+        strings(samples.iter().map(|s| l(s).rust.name())),
+        f32s(samples.iter().map(|s| l(s).rust_coverage)),
+        strings(samples.iter().map(|s| l(s).obstacle.name())),
+        bools(samples.iter().map(|s| l(s).obstructed)),
+        f32s(samples.iter().map(|s| l(s).obstacle_coverage)),
+        bools(samples.iter().map(|s| l(s).aligned)),
+        f32s(samples.iter().map(|s| l(s).alignment_quality)),
+        bools(samples.iter().map(|s| l(s).pattern_visible)),
+        f32s(samples.iter().map(|s| l(s).head_in_frame)),
+        Arc::new(StringArray::from_iter(params.iter().map(|p| p.as_deref()))),
+    ];
+    RecordBatch::try_new(vision_schema(), columns).map_err(arrow_err(path))
+}
+
+/// Encodes force samples as one record batch (`path` names the file in errors).
+pub fn force_batch(path: &Path, samples: &[ForceSample]) -> Result<RecordBatch> {
+    let params = samples
+        .iter()
+        .map(|s| params_json(path, s.params.as_ref()))
+        .collect::<Result<Vec<_>>>()?;
+    let values: Vec<f32> = samples.iter().flat_map(|s| s.wrench_flat()).collect();
+    let inner = FixedSizeListArray::try_new(
+        Arc::new(Field::new("item", DataType::Float32, false)),
+        WRENCH_CHANNELS as i32,
+        Arc::new(Float32Array::from(values)),
+        None,
+    )
+    .map_err(arrow_err(path))?;
+    let offsets = OffsetBuffer::from_lengths(samples.iter().map(|s| s.wrench.len()));
+    let DataType::List(item) = wrench_type() else {
+        unreachable!("wrench_type is a list")
+    };
+    let wrench =
+        ListArray::try_new(item, offsets, Arc::new(inner), None).map_err(arrow_err(path))?;
+    let m = |s: &ForceSample| s.labels.misalignment;
+    let columns: Vec<ArrayRef> = vec![
+        strings(samples.iter().map(|s| s.sample_id.as_str())),
+        strings(samples.iter().map(|s| s.source.as_str())),
+        strings(samples.iter().map(|s| s.split.name())),
+        opt_u64(samples.iter().map(|s| s.params.as_ref().map(|p| p.seed))),
+        opt_u64(samples.iter().map(|s| s.params.as_ref().map(|p| p.index))),
+        Arc::new(UInt32Array::from_iter_values(
+            samples.iter().map(|s| s.wrench.len() as u32),
+        )),
+        Arc::new(wrench),
+        f64s(samples.iter().map(|s| m(s).dx_m)),
+        f64s(samples.iter().map(|s| m(s).dy_m)),
+        f64s(samples.iter().map(|s| m(s).dz_m)),
+        f64s(samples.iter().map(|s| m(s).tilt_x_rad)),
+        f64s(samples.iter().map(|s| m(s).tilt_y_rad)),
+        f64s(samples.iter().map(|s| m(s).yaw_rad)),
+        strings(samples.iter().map(|s| s.labels.outcome.name())),
+        bools(samples.iter().map(|s| s.labels.seated)),
+        bools(samples.iter().map(|s| s.labels.screw_out)),
+        Arc::new(Int32Array::from_iter(
+            samples
+                .iter()
+                .map(|s| s.labels.seated_step.map(|v| v as i32)),
+        )),
+        Arc::new(StringArray::from_iter(params.iter().map(|p| p.as_deref()))),
+    ];
+    RecordBatch::try_new(force_schema(), columns).map_err(arrow_err(path))
+}
+
+/// Serialises a batch as a Parquet file's bytes: zstd for the labels, byte-stream-split plus
+/// zstd for the wrench floats, no second compression for the already-compressed PNGs; the kind
+/// travels in the Arrow schema's metadata (which the writer also stores as Parquet key-value
+/// metadata).
+pub fn parquet_bytes(path: &Path, kind: SampleKind, batch: &RecordBatch) -> Result<Vec<u8>> {
+    let pq = |source| Error::Parquet {
+        path: path.to_path_buf(),
+        source,
+    };
+    let wrench_leaf = ColumnPath::new(
+        ["wrench", "list", "item", "list", "item"]
+            .map(str::to_string)
+            .to_vec(),
+    );
+    let mut props = WriterProperties::builder()
+        .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).map_err(pq)?))
+        .set_column_compression(ColumnPath::from("image_png"), Compression::UNCOMPRESSED)
+        .set_column_dictionary_enabled(ColumnPath::from("image_png"), false)
+        .set_column_dictionary_enabled(ColumnPath::from("params_json"), false)
+        .set_max_row_group_row_count(Some(1024));
+    if kind == SampleKind::Force {
+        props = props
+            .set_column_dictionary_enabled(wrench_leaf.clone(), false)
+            .set_column_encoding(wrench_leaf, Encoding::BYTE_STREAM_SPLIT);
+    }
+    let props = props.build();
+    let mut bytes = Vec::new();
+    let mut writer = ArrowWriter::try_new(&mut bytes, batch.schema(), Some(props)).map_err(pq)?;
+    writer.write(batch).map_err(pq)?;
+    writer.close().map_err(pq)?;
+    Ok(bytes)
+}
+
+/// Reads every row group of a Parquet file, checking its kind and schema.
+pub fn read_batches(path: &Path, kind: SampleKind) -> Result<Vec<RecordBatch>> {
+    let pq = |source| Error::Parquet {
+        path: path.to_path_buf(),
+        source,
+    };
+    let file = File::open(path).map_err(Error::io(path))?;
+    let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(pq)?;
+    let meta_kind = builder
+        .schema()
+        .metadata()
+        .get(KIND_METADATA_KEY)
+        .cloned()
+        .or_else(|| {
+            builder
+                .metadata()
+                .file_metadata()
+                .key_value_metadata()
+                .and_then(|kv| kv.iter().find(|e| e.key == KIND_METADATA_KEY))
+                .and_then(|e| e.value.clone())
+        });
+    if meta_kind.as_deref() != Some(kind.name()) {
+        return Err(Error::Schema {
+            path: path.to_path_buf(),
+            reason: format!(
+                "expected a {} file (metadata `{KIND_METADATA_KEY}`), found {}",
+                kind.name(),
+                meta_kind.map_or("no kind".to_string(), |k| format!("`{k}`"))
+            ),
+        });
+    }
+    check_schema(path, &schema_of(kind), builder.schema())?;
+    let reader = builder.with_batch_size(1024).build().map_err(pq)?;
+    reader
+        .collect::<std::result::Result<Vec<_>, _>>()
+        .map_err(arrow_err(path))
+}
+
+fn check_schema(path: &Path, expected: &Schema, found: &Schema) -> Result<()> {
+    let names = |s: &Schema| {
+        s.fields()
+            .iter()
+            .map(|f| f.name().clone())
+            .collect::<Vec<_>>()
+    };
+    for want in expected.fields() {
+        let Some(have) = found.fields().iter().find(|f| f.name() == want.name()) else {
+            return Err(Error::Schema {
+                path: path.to_path_buf(),
+                reason: format!(
+                    "column `{}` is missing (file has {:?})",
+                    want.name(),
+                    names(found)
+                ),
+            });
+        };
+        if !types_match(want.data_type(), have.data_type()) {
+            return Err(Error::Schema {
+                path: path.to_path_buf(),
+                reason: format!(
+                    "column `{}` has type {}, expected {}",
+                    want.name(),
+                    have.data_type(),
+                    want.data_type()
+                ),
+            });
+        }
+    }
+    if found.fields().len() != expected.fields().len() {
+        let extra: Vec<_> = names(found)
+            .into_iter()
+            .filter(|n| expected.field_with_name(n).is_err())
+            .collect();
+        return Err(Error::Schema {
+            path: path.to_path_buf(),
+            reason: format!("unexpected columns {extra:?}"),
+        });
+    }
+    Ok(())
+}
+
+/// Type equality that ignores nested field names and nullability (other writers name list
+/// items `element` or `item`).
+fn types_match(a: &DataType, b: &DataType) -> bool {
+    match (a, b) {
+        (DataType::List(x), DataType::List(y)) => types_match(x.data_type(), y.data_type()),
+        (DataType::FixedSizeList(x, n), DataType::FixedSizeList(y, m)) => {
+            n == m && types_match(x.data_type(), y.data_type())
+        }
+        _ => a == b,
+    }
+}
+
+struct Cols<'a> {
+    path: &'a Path,
+    batch: &'a RecordBatch,
+}
+
+impl<'a> Cols<'a> {
+    fn get<T: 'static>(&self, name: &str) -> Result<&'a T> {
+        self.batch
+            .column_by_name(name)
+            .and_then(|c| c.as_any().downcast_ref::<T>())
+            .ok_or_else(|| Error::Schema {
+                path: self.path.to_path_buf(),
+                reason: format!("column `{name}` is missing or has the wrong type"),
+            })
+    }
+}
+
+fn bad_row(path: &Path, row: usize, sample_id: &str, reason: impl Into<String>) -> Error {
+    Error::BadRow {
+        path: path.to_path_buf(),
+        row,
+        sample_id: sample_id.to_string(),
+        reason: reason.into(),
+    }
+}
+
+fn finite(path: &Path, row: usize, id: &str, name: &str, v: f64) -> Result<f64> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(bad_row(path, row, id, format!("`{name}` is {v}")))
+    }
+}
+
+/// Decodes the vision samples of a batch; `row0` is the batch's first row in the file.
+pub fn vision_rows(path: &Path, batch: &RecordBatch, row0: usize) -> Result<Vec<VisionSample>> {
+    let c = Cols { path, batch };
+    let ids = c.get::<StringArray>("sample_id")?;
+    let sources = c.get::<StringArray>("source")?;
+    let splits = c.get::<StringArray>("split")?;
+    let pngs = c.get::<BinaryArray>("image_png")?;
+    let widths = c.get::<UInt32Array>("image_width")?;
+    let heights = c.get::<UInt32Array>("image_height")?;
+    let pose_cols = [
+        "screw_x_m",
+        "screw_y_m",
+        "screw_z_m",
+        "screw_tilt_x_rad",
+        "screw_tilt_y_rad",
+        "screw_yaw_rad",
+    ]
+    .map(|n| c.get::<Float64Array>(n).map(|a| (n, a)));
+    let class_index = c.get::<Int32Array>("class_index")?;
+    let class = c.get::<StringArray>("class")?;
+    let rust_index = c.get::<Int32Array>("rust_index")?;
+    let rust = c.get::<StringArray>("rust")?;
+    let rust_coverage = c.get::<Float32Array>("rust_coverage")?;
+    let obstacle = c.get::<StringArray>("obstacle")?;
+    let obstructed = c.get::<BooleanArray>("obstructed")?;
+    let obstacle_coverage = c.get::<Float32Array>("obstacle_coverage")?;
+    let aligned = c.get::<BooleanArray>("aligned")?;
+    let quality = c.get::<Float32Array>("alignment_quality")?;
+    let pattern = c.get::<BooleanArray>("pattern_visible")?;
+    let in_frame = c.get::<Float32Array>("head_in_frame")?;
+    let params = c.get::<StringArray>("params_json")?;
+    let mut pose_arrays = Vec::with_capacity(6);
+    for p in pose_cols {
+        pose_arrays.push(p?);
+    }
+    let mut out = Vec::with_capacity(batch.num_rows());
+    for i in 0..batch.num_rows() {
+        let row = row0 + i;
+        let id = ids.value(i);
+        let bad = |reason: String| bad_row(path, row, id, reason);
+        let split: Split = splits
+            .value(i)
+            .parse()
+            .map_err(|e: Error| bad(e.to_string()))?;
+        let image =
+            RgbImage::from_png(pngs.value(i)).map_err(|e| bad(format!("image_png: {e}")))?;
+        if image.width != widths.value(i) || image.height != heights.value(i) {
+            return Err(bad(format!(
+                "PNG is {}×{}, columns say {}×{}",
+                image.width,
+                image.height,
+                widths.value(i),
+                heights.value(i)
+            )));
+        }
+        let mut pose = [0.0; 6];
+        for (k, (name, arr)) in pose_arrays.iter().enumerate() {
+            pose[k] = finite(path, row, id, name, arr.value(i))?;
+        }
+        let class_v: ScrewClass = class
+            .value(i)
+            .parse()
+            .map_err(|e: Error| bad(e.to_string()))?;
+        if class_v.index() as i32 != class_index.value(i) {
+            return Err(bad(format!(
+                "class_index {} does not match class `{}`",
+                class_index.value(i),
+                class_v.name()
+            )));
+        }
+        let rust_v: RustLevel = rust
+            .value(i)
+            .parse()
+            .map_err(|e: Error| bad(e.to_string()))?;
+        if rust_v.index() as i32 != rust_index.value(i) {
+            return Err(bad(format!(
+                "rust_index {} does not match rust `{}`",
+                rust_index.value(i),
+                rust_v.name()
+            )));
+        }
+        let obstacle_v: ObstacleKind = obstacle
+            .value(i)
+            .parse()
+            .map_err(|e: Error| bad(e.to_string()))?;
+        let f32s = [
+            ("rust_coverage", rust_coverage.value(i)),
+            ("obstacle_coverage", obstacle_coverage.value(i)),
+            ("alignment_quality", quality.value(i)),
+            ("head_in_frame", in_frame.value(i)),
+        ];
+        for (name, v) in f32s {
+            if !(0.0..=1.0).contains(&v) {
+                return Err(bad(format!(
+                    "`{name}` is {v}, expected a fraction in [0, 1]"
+                )));
+            }
+        }
+        let params_v: Option<VisionParams> = if params.is_null(i) {
+            None
+        } else {
+            Some(
+                serde_json::from_str(params.value(i))
+                    .map_err(|e| bad(format!("params_json: {e}")))?,
+            )
+        };
+        out.push(VisionSample {
+            sample_id: id.to_string(),
+            source: sources.value(i).to_string(),
+            split,
+            image,
+            labels: VisionLabels {
+                pose: ScrewPose {
+                    x_m: pose[0],
+                    y_m: pose[1],
+                    z_m: pose[2],
+                    tilt_x_rad: pose[3],
+                    tilt_y_rad: pose[4],
+                    yaw_rad: pose[5],
+                },
+                class: class_v,
+                rust: rust_v,
+                rust_coverage: rust_coverage.value(i),
+                obstacle: obstacle_v,
+                obstructed: obstructed.value(i),
+                obstacle_coverage: obstacle_coverage.value(i),
+                aligned: aligned.value(i),
+                alignment_quality: quality.value(i),
+                pattern_visible: pattern.value(i),
+                head_in_frame: in_frame.value(i),
+            },
+            params: params_v,
+        });
+    }
+    Ok(out)
+}
+
+/// Decodes the force samples of a batch; `row0` is the batch's first row in the file.
+pub fn force_rows(path: &Path, batch: &RecordBatch, row0: usize) -> Result<Vec<ForceSample>> {
+    let c = Cols { path, batch };
+    let ids = c.get::<StringArray>("sample_id")?;
+    let sources = c.get::<StringArray>("source")?;
+    let splits = c.get::<StringArray>("split")?;
+    let steps = c.get::<UInt32Array>("steps")?;
+    let wrench = c.get::<ListArray>("wrench")?;
+    let mis_cols = [
+        "dx_m",
+        "dy_m",
+        "dz_m",
+        "tilt_x_rad",
+        "tilt_y_rad",
+        "yaw_rad",
+    ]
+    .map(|n| c.get::<Float64Array>(n).map(|a| (n, a)));
+    let outcome = c.get::<StringArray>("outcome")?;
+    let seated = c.get::<BooleanArray>("seated")?;
+    let screw_out = c.get::<BooleanArray>("screw_out")?;
+    let seated_step = c.get::<Int32Array>("seated_step")?;
+    let params = c.get::<StringArray>("params_json")?;
+    let mut mis_arrays = Vec::with_capacity(6);
+    for m in mis_cols {
+        mis_arrays.push(m?);
+    }
+    let mut out = Vec::with_capacity(batch.num_rows());
+    for i in 0..batch.num_rows() {
+        let row = row0 + i;
+        let id = ids.value(i);
+        let bad = |reason: String| bad_row(path, row, id, reason);
+        let split: Split = splits
+            .value(i)
+            .parse()
+            .map_err(|e: Error| bad(e.to_string()))?;
+        let list = wrench.value(i);
+        let inner = list
+            .as_any()
+            .downcast_ref::<FixedSizeListArray>()
+            .ok_or_else(|| bad("wrench items are not fixed-size lists".to_string()))?;
+        let values = inner
+            .values()
+            .as_any()
+            .downcast_ref::<Float32Array>()
+            .ok_or_else(|| bad("wrench values are not float32".to_string()))?;
+        if inner.value_length() as usize != WRENCH_CHANNELS {
+            return Err(bad(format!(
+                "wrench has {} channels, expected {WRENCH_CHANNELS}",
+                inner.value_length()
+            )));
+        }
+        if inner.len() != steps.value(i) as usize {
+            return Err(bad(format!(
+                "wrench has {} steps, `steps` says {}",
+                inner.len(),
+                steps.value(i)
+            )));
+        }
+        // `ListArray::value` slices the child arrays, so the values start at 0.
+        let flat = &values.values()[..inner.len() * WRENCH_CHANNELS];
+        if let Some(k) = flat.iter().position(|v| !v.is_finite()) {
+            return Err(bad(format!(
+                "wrench step {} channel {} is {}",
+                k / WRENCH_CHANNELS,
+                k % WRENCH_CHANNELS,
+                flat[k]
+            )));
+        }
+        let w: Vec<[f32; 6]> = flat
+            .chunks_exact(WRENCH_CHANNELS)
+            .map(|c| [c[0], c[1], c[2], c[3], c[4], c[5]])
+            .collect();
+        let mut m = [0.0; 6];
+        for (k, (name, arr)) in mis_arrays.iter().enumerate() {
+            m[k] = finite(path, row, id, name, arr.value(i))?;
+        }
+        let outcome_v: ForceOutcome = outcome
+            .value(i)
+            .parse()
+            .map_err(|e: Error| bad(e.to_string()))?;
+        let params_v: Option<ForceParams> = if params.is_null(i) {
+            None
+        } else {
+            Some(
+                serde_json::from_str(params.value(i))
+                    .map_err(|e| bad(format!("params_json: {e}")))?,
+            )
+        };
+        out.push(ForceSample {
+            sample_id: id.to_string(),
+            source: sources.value(i).to_string(),
+            split,
+            wrench: w,
+            labels: ForceLabels {
+                misalignment: Misalignment {
+                    dx_m: m[0],
+                    dy_m: m[1],
+                    dz_m: m[2],
+                    tilt_x_rad: m[3],
+                    tilt_y_rad: m[4],
+                    yaw_rad: m[5],
+                },
+                outcome: outcome_v,
+                seated: seated.value(i),
+                screw_out: screw_out.value(i),
+                seated_step: (!seated_step.is_null(i))
+                    .then(|| seated_step.value(i).max(0) as usize),
+            },
+            params: params_v,
+        });
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Distribution, SplitFractions, generate_force_with};
+
+    #[test]
+    fn a_nan_in_a_stored_row_is_a_bad_row() {
+        let path = Path::new("force-00001.parquet");
+        let mut s = generate_force_with(Distribution::Lab, 1, 0, 80, &SplitFractions::default());
+        s.wrench[3][2] = f32::NAN;
+        let batch = force_batch(path, &[s]).unwrap();
+        let err = force_rows(path, &batch, 0).unwrap_err();
+        assert!(matches!(err, Error::BadRow { row: 0, .. }), "{err}");
+        assert!(err.to_string().contains("step 3 channel 2"), "{err}");
+    }
+}

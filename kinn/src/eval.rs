@@ -1,0 +1,218 @@
+//! Judging answers with the f64 kinematics (never the network's own f32 decoder) and summing
+//! them up at the three tolerances of the Fig. 8 report.
+
+use serde::{Deserialize, Serialize};
+use unbolt_kinematics::{Pose, Robot, Tolerance, VerifyOptions, verify};
+
+use crate::scene::PackScene;
+
+/// One answer, judged.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Outcome {
+    /// The configuration (empty when the method produced none).
+    pub config: Vec<f64>,
+    /// Tool position error, metres (∞ when there is no configuration).
+    pub position_err_m: f64,
+    /// Geodesic tool orientation error, radians (∞ when there is no configuration).
+    pub orientation_err_rad: f64,
+    /// Every entry within its limits (the MAU base within the floor region).
+    pub within_limits: bool,
+    /// The base keeps its clearances (true for the SAU).
+    pub clear: bool,
+    /// Whether the keep-out is part of success (decoupled control).
+    pub clear_required: bool,
+}
+
+impl Outcome {
+    /// No configuration at all.
+    pub fn none(clear_required: bool) -> Self {
+        Self {
+            config: Vec::new(),
+            position_err_m: f64::INFINITY,
+            orientation_err_rad: f64::INFINITY,
+            within_limits: false,
+            clear: false,
+            clear_required,
+        }
+    }
+
+    /// Success at a tolerance: within limits, clear where required, pose errors within it.
+    pub fn success(&self, tol: Tolerance) -> bool {
+        self.within_limits
+            && (self.clear || !self.clear_required)
+            && self.position_err_m <= tol.position_m
+            && self.orientation_err_rad <= tol.orientation_rad
+    }
+}
+
+/// Judges a whole-body configuration: pose errors and limits by [`verify`]; for the MAU also
+/// the base keep-out (reported, not required: WBC success is the paper's pose criterion).
+pub fn evaluate_wbc(
+    robot: &Robot,
+    scene: Option<&PackScene>,
+    config: &[f64],
+    target: &Pose,
+) -> Outcome {
+    let v = verify(
+        robot,
+        config,
+        target,
+        &VerifyOptions::tolerance(Tolerance::EXACT),
+    );
+    let clear = match (scene, config.len()) {
+        (Some(scene), 9) => {
+            let t = target.translation.vector;
+            scene
+                .check_base([config[6], config[7], config[8]], [t.x, t.y])
+                .clear
+        }
+        _ => true,
+    };
+    let finite = v.position_err_m.is_finite() && v.orientation_err_rad.is_finite();
+    Outcome {
+        config: config.to_vec(),
+        position_err_m: if finite {
+            v.position_err_m
+        } else {
+            f64::INFINITY
+        },
+        orientation_err_rad: if finite {
+            v.orientation_err_rad
+        } else {
+            f64::INFINITY
+        },
+        within_limits: finite && v.within_limits(),
+        clear,
+        clear_required: false,
+    }
+}
+
+/// Judges a DC base pose: success needs the closed-form IK from it (a branch within limits),
+/// the floor region and the keep-out. The configuration is the base plus the first branch.
+pub fn evaluate_dc_base(
+    robot: &Robot,
+    scene: Option<&PackScene>,
+    target: &Pose,
+    base: [f64; 3],
+) -> Outcome {
+    let t = target.translation.vector;
+    let clear = scene.is_none_or(|s| s.check_base(base, [t.x, t.y]).clear);
+    let Ok(branches) = robot.ik_analytic_from_base(target, base) else {
+        return Outcome {
+            clear,
+            ..Outcome::none(true)
+        };
+    };
+    let mut config = branches.as_slice()[0].to_vec();
+    config.extend(base);
+    let v = verify(
+        robot,
+        &config,
+        target,
+        &VerifyOptions::tolerance(Tolerance::EXACT),
+    );
+    Outcome {
+        config,
+        position_err_m: v.position_err_m,
+        orientation_err_rad: v.orientation_err_rad,
+        within_limits: v.within_limits(),
+        clear,
+        clear_required: true,
+    }
+}
+
+/// Success rates and error percentiles of a set of outcomes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Accuracy {
+    /// Queries judged.
+    pub queries: usize,
+    /// Success at 5 mm / 2°.
+    pub success_coarse: f64,
+    /// Success at 1 mm / 0.1°.
+    pub success_fine: f64,
+    /// Success at 1e-5 m / 1e-5 rad.
+    pub success_exact: f64,
+    /// Median position error, metres (nearest rank; ∞ is written as null).
+    pub position_p50_m: Option<f64>,
+    /// 99th-percentile position error, metres.
+    pub position_p99_m: Option<f64>,
+    /// Median orientation error, radians.
+    pub orientation_p50_rad: Option<f64>,
+    /// 99th-percentile orientation error, radians.
+    pub orientation_p99_rad: Option<f64>,
+    /// Fraction within limits.
+    pub within_limits: f64,
+    /// Fraction whose base keeps its clearances (MAU).
+    pub clear: f64,
+}
+
+/// Nearest-rank percentile of values (`None` when empty or infinite).
+pub fn percentile(values: &[f64], q: f64) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let rank = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len());
+    Some(v[rank - 1]).filter(|x| x.is_finite())
+}
+
+impl Accuracy {
+    /// Summarises outcomes.
+    pub fn of(outcomes: &[Outcome]) -> Self {
+        let n = outcomes.len();
+        let rate = |f: &dyn Fn(&Outcome) -> bool| {
+            if n == 0 {
+                0.0
+            } else {
+                outcomes.iter().filter(|o| f(o)).count() as f64 / n as f64
+            }
+        };
+        let pos: Vec<f64> = outcomes.iter().map(|o| o.position_err_m).collect();
+        let ori: Vec<f64> = outcomes.iter().map(|o| o.orientation_err_rad).collect();
+        Self {
+            queries: n,
+            success_coarse: rate(&|o| o.success(Tolerance::COARSE)),
+            success_fine: rate(&|o| o.success(Tolerance::FINE)),
+            success_exact: rate(&|o| o.success(Tolerance::EXACT)),
+            position_p50_m: percentile(&pos, 0.5),
+            position_p99_m: percentile(&pos, 0.99),
+            orientation_p50_rad: percentile(&ori, 0.5),
+            orientation_p99_rad: percentile(&ori, 0.99),
+            within_limits: rate(&|o| o.within_limits),
+            clear: rate(&|o| o.clear),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_use_nearest_rank() {
+        let v: Vec<f64> = (1..=100).map(f64::from).collect();
+        assert_eq!(percentile(&v, 0.5), Some(50.0));
+        assert_eq!(percentile(&v, 0.99), Some(99.0));
+        assert_eq!(percentile(&[3.0], 0.99), Some(3.0));
+        assert_eq!(percentile(&[1.0, f64::INFINITY], 0.99), None);
+        assert_eq!(percentile(&[], 0.5), None);
+    }
+
+    #[test]
+    fn success_needs_every_condition() {
+        let robot = Robot::sau();
+        let q = [0.3, -1.1, 1.0, -0.4, 1.2, 0.1];
+        let target = robot.fk(&q).unwrap();
+        let ok = evaluate_wbc(&robot, None, &q, &target);
+        assert!(ok.success(Tolerance::EXACT));
+        let off = nalgebra::Isometry3::translation(0.002, 0.0, 0.0) * target;
+        // 2 mm off: coarse yes, fine no.
+        let o = evaluate_wbc(&robot, None, &q, &off);
+        assert!(o.success(Tolerance::COARSE) && !o.success(Tolerance::FINE));
+        let a = Accuracy::of(&[ok, o, Outcome::none(false)]);
+        assert!((a.success_coarse - 2.0 / 3.0).abs() < 1e-12);
+        assert!((a.success_fine - 1.0 / 3.0).abs() < 1e-12);
+        assert_eq!(a.position_p99_m, None);
+    }
+}

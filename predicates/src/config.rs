@@ -1,0 +1,453 @@
+//! Experiment configs (`experiments/predicates/*.toml`), parsed into our own
+//! `#[serde(default, deny_unknown_fields)]` structs: a typo is an error naming the file and
+//! the key.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use unbolt_datasets::GenSpec;
+
+use crate::error::{Error, Result};
+use crate::vision::{BlockSpec, MOBILENET_V3_SMALL};
+
+/// Where the training data comes from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DataConfig {
+    /// Dataset directory (`data/<name>`).
+    pub dataset: PathBuf,
+    /// If set and the dataset does not exist yet, generate it with this spec first.
+    pub generate: Option<GenSpec>,
+    /// Use only the first n training samples (0: all).
+    pub train_samples: usize,
+    /// Use only the first n validation samples (0: all).
+    pub val_samples: usize,
+    /// Use only the first n test samples (0: all).
+    pub test_samples: usize,
+}
+
+impl Default for DataConfig {
+    fn default() -> Self {
+        Self {
+            dataset: PathBuf::from("data/predicates-lab"),
+            generate: None,
+            train_samples: 0,
+            val_samples: 0,
+            test_samples: 0,
+        }
+    }
+}
+
+/// Optimiser and schedule.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OptimConfig {
+    /// Seed of the weight initialisation and of the batch order.
+    pub seed: u64,
+    /// Epochs (passes over the training samples).
+    pub epochs: usize,
+    /// Samples per step.
+    pub batch_size: usize,
+    /// Peak learning rate (Adam).
+    pub lr: f64,
+    /// Final learning rate of the cosine schedule.
+    pub lr_min: f64,
+    /// Epochs of linear warm-up from `lr_min` to `lr`.
+    pub warmup_epochs: usize,
+    /// L2 weight decay (Adam's coupled decay; 0 disables).
+    pub weight_decay: f64,
+    /// Clip the gradient norm to this value (0 disables).
+    pub grad_clip: f64,
+}
+
+impl Default for OptimConfig {
+    fn default() -> Self {
+        Self {
+            seed: 7,
+            epochs: 30,
+            batch_size: 32,
+            lr: 2e-3,
+            lr_min: 5e-5,
+            warmup_epochs: 1,
+            weight_decay: 0.0,
+            grad_clip: 0.0,
+        }
+    }
+}
+
+impl OptimConfig {
+    /// The learning rate at `progress` ∈ [0, epochs) epochs (fractional within an epoch):
+    /// linear warm-up, then cosine decay to `lr_min`.
+    pub fn lr_at(&self, progress: f64) -> f64 {
+        let warm = self.warmup_epochs as f64;
+        if progress < warm {
+            return self.lr_min + (self.lr - self.lr_min) * progress / warm;
+        }
+        let span = (self.epochs as f64 - warm).max(1e-9);
+        let t = ((progress - warm) / span).clamp(0.0, 1.0);
+        self.lr_min + 0.5 * (self.lr - self.lr_min) * (1.0 + (std::f64::consts::PI * t).cos())
+    }
+
+    fn validate(&self) -> Result<()> {
+        let bad = |key: &str, reason: String| {
+            Err(Error::InvalidConfig {
+                key: format!("train.{key}"),
+                reason,
+            })
+        };
+        if self.epochs == 0 {
+            return bad("epochs", "expected at least 1".into());
+        }
+        if self.batch_size == 0 {
+            return bad("batch_size", "expected at least 1".into());
+        }
+        let lr_ok =
+            self.lr > 0.0 && self.lr.is_finite() && self.lr_min >= 0.0 && self.lr_min <= self.lr;
+        if !lr_ok {
+            return bad(
+                "lr",
+                format!(
+                    "expected 0 ≤ lr_min ≤ lr, lr > 0; found lr {} lr_min {}",
+                    self.lr, self.lr_min
+                ),
+            );
+        }
+        if self.weight_decay < 0.0 || self.grad_clip < 0.0 {
+            return bad(
+                "weight_decay",
+                "weight_decay and grad_clip must be ≥ 0".into(),
+            );
+        }
+        Ok(())
+    }
+}
+
+/// Where the trained model goes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ExportConfig {
+    /// Model store root (`models`).
+    pub models: PathBuf,
+    /// Family name (empty: `vision` or `force`, after the network).
+    pub family: String,
+    /// Mark the new version as `current`.
+    pub promote: bool,
+}
+
+impl Default for ExportConfig {
+    fn default() -> Self {
+        Self {
+            models: PathBuf::from("models"),
+            family: String::new(),
+            promote: true,
+        }
+    }
+}
+
+impl ExportConfig {
+    /// The family, `default` if none was configured.
+    pub fn family_or<'a>(&'a self, default: &'a str) -> &'a str {
+        if self.family.is_empty() {
+            default
+        } else {
+            &self.family
+        }
+    }
+}
+
+/// Vision architecture choices.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct VisionModelConfig {
+    /// Network input side (px); the image is box-downsampled to it (0: the image size).
+    pub input_size: usize,
+    /// Width multiplier of the channel counts.
+    pub width: f64,
+    /// Shared hidden layer width before the heads.
+    pub hidden: usize,
+    /// Append x/y coordinate channels to the image.
+    pub coord_channels: bool,
+    /// Block table (default: MobileNetV3-Small).
+    pub blocks: Vec<BlockSpec>,
+}
+
+impl Default for VisionModelConfig {
+    fn default() -> Self {
+        Self {
+            input_size: 0,
+            width: 0.5,
+            hidden: 256,
+            coord_channels: true,
+            blocks: MOBILENET_V3_SMALL.to_vec(),
+        }
+    }
+}
+
+/// Weights of the vision losses.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct VisionLossConfig {
+    /// Position (MSE on normalised x, y, z).
+    pub position: f64,
+    /// Orientation (MSE on normalised tilts and the yaw's cos/sin).
+    pub orientation: f64,
+    /// Screw class (cross-entropy).
+    pub class: f64,
+    /// Rust level (cross-entropy).
+    pub rust: f64,
+    /// Obstacle, alignment and pattern (binary cross-entropy each).
+    pub flags: f64,
+}
+
+impl Default for VisionLossConfig {
+    fn default() -> Self {
+        Self {
+            position: 1.0,
+            orientation: 1.0,
+            class: 0.5,
+            rust: 0.5,
+            flags: 0.5,
+        }
+    }
+}
+
+/// Training-time augmentation of the vision network.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct VisionAugmentConfig {
+    /// Mirror images left–right and top–bottom at random (seeded per sample and epoch), with
+    /// the pose labels mirrored exactly: every head shape is mirror-symmetric and the camera's
+    /// principal point is the image centre, so a mirrored image is the image of the mirrored
+    /// scene.
+    pub flips: bool,
+}
+
+impl Default for VisionAugmentConfig {
+    fn default() -> Self {
+        Self { flips: true }
+    }
+}
+
+/// `unbolt train vision` config.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct VisionConfig {
+    /// Experiment name (used in run directory names).
+    pub name: String,
+    /// Training data.
+    pub data: DataConfig,
+    /// Architecture.
+    pub model: VisionModelConfig,
+    /// Loss weights.
+    pub loss: VisionLossConfig,
+    /// Augmentation.
+    pub augment: VisionAugmentConfig,
+    /// Optimiser.
+    pub train: OptimConfig,
+    /// Export.
+    pub export: ExportConfig,
+    /// A previous model directory (`models/vision/v3`) to start from: incremental training.
+    pub init_from: Option<PathBuf>,
+}
+
+impl Default for VisionConfig {
+    fn default() -> Self {
+        Self {
+            name: "vision".into(),
+            data: DataConfig::default(),
+            model: VisionModelConfig::default(),
+            loss: VisionLossConfig::default(),
+            augment: VisionAugmentConfig::default(),
+            train: OptimConfig::default(),
+            export: ExportConfig::default(),
+            init_from: None,
+        }
+    }
+}
+
+/// Force architecture choices.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ForceModelConfig {
+    /// Raw wrench samples averaged into one LSTM step.
+    pub pool: usize,
+    /// LSTM hidden width.
+    pub lstm_hidden: usize,
+    /// ReLU layer width after the LSTM.
+    pub hidden: usize,
+}
+
+impl Default for ForceModelConfig {
+    fn default() -> Self {
+        Self {
+            pool: 3,
+            lstm_hidden: 64,
+            hidden: 64,
+        }
+    }
+}
+
+/// Weights of the force losses.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ForceLossConfig {
+    /// Misalignment pose (MSE on normalised components).
+    pub pose: f64,
+    /// Clamped and screw-out (binary cross-entropy each).
+    pub flags: f64,
+}
+
+impl Default for ForceLossConfig {
+    fn default() -> Self {
+        Self {
+            pose: 1.0,
+            flags: 0.5,
+        }
+    }
+}
+
+/// `unbolt train force` config.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ForceConfig {
+    /// Experiment name.
+    pub name: String,
+    /// Training data.
+    pub data: DataConfig,
+    /// Architecture.
+    pub model: ForceModelConfig,
+    /// Loss weights.
+    pub loss: ForceLossConfig,
+    /// Optimiser.
+    pub train: OptimConfig,
+    /// Export.
+    pub export: ExportConfig,
+    /// A previous model directory (`models/force/v2`) to start from: incremental training.
+    pub init_from: Option<PathBuf>,
+}
+
+impl Default for ForceConfig {
+    fn default() -> Self {
+        Self {
+            name: "force".into(),
+            data: DataConfig::default(),
+            model: ForceModelConfig::default(),
+            loss: ForceLossConfig::default(),
+            train: OptimConfig::default(),
+            export: ExportConfig::default(),
+            init_from: None,
+        }
+    }
+}
+
+/// A config that can be read from TOML and written back (resolved) into a run directory.
+pub trait ExperimentConfig: Serialize + for<'de> Deserialize<'de> + Sized {
+    /// Checks the values the types do not constrain.
+    fn validate(&self) -> Result<()>;
+
+    /// Reads and validates a config file.
+    fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(Error::io(path))?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses config text (`path` names it in errors).
+    fn parse(text: &str, path: &Path) -> Result<Self> {
+        let config: Self = toml::from_str(text).map_err(|e| Error::Config {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// The resolved config as TOML (every default filled in): what a run directory stores.
+    fn to_toml(&self) -> Result<String> {
+        toml::to_string(self).map_err(|e| Error::InvalidConfig {
+            key: "<config>".into(),
+            reason: e.to_string(),
+        })
+    }
+}
+
+impl ExperimentConfig for VisionConfig {
+    fn validate(&self) -> Result<()> {
+        self.train.validate()?;
+        if !(self.model.width > 0.0 && self.model.width <= 4.0) {
+            return Err(Error::InvalidConfig {
+                key: "model.width".into(),
+                reason: format!("expected (0, 4], found {}", self.model.width),
+            });
+        }
+        if self.model.hidden == 0 || self.model.blocks.is_empty() {
+            return Err(Error::InvalidConfig {
+                key: "model.hidden".into(),
+                reason: "hidden must be ≥ 1 and blocks non-empty".into(),
+            });
+        }
+        Ok(())
+    }
+}
+
+impl ExperimentConfig for ForceConfig {
+    fn validate(&self) -> Result<()> {
+        self.train.validate()?;
+        let m = &self.model;
+        if m.pool == 0 || m.lstm_hidden == 0 || m.hidden == 0 {
+            return Err(Error::InvalidConfig {
+                key: "model".into(),
+                reason: format!(
+                    "pool, lstm_hidden and hidden must be ≥ 1, found {}, {}, {}",
+                    m.pool, m.lstm_hidden, m.hidden
+                ),
+            });
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unknown_keys_are_errors_naming_the_key() {
+        let err = VisionConfig::parse("[train]\nepoch = 3\n", Path::new("x.toml")).unwrap_err();
+        let msg = err.to_string();
+        assert!(msg.contains("x.toml") && msg.contains("epoch"), "{msg}");
+    }
+
+    #[test]
+    fn defaults_fill_in_and_round_trip() {
+        let c = ForceConfig::parse("[train]\nepochs = 3\n", Path::new("f.toml")).unwrap();
+        assert_eq!(c.train.epochs, 3);
+        assert_eq!(c.model, ForceModelConfig::default());
+        let text = c.to_toml().unwrap();
+        assert_eq!(ForceConfig::parse(&text, Path::new("f.toml")).unwrap(), c);
+        let v = VisionConfig::default();
+        let text = v.to_toml().unwrap();
+        assert_eq!(VisionConfig::parse(&text, Path::new("v.toml")).unwrap(), v);
+    }
+
+    #[test]
+    fn schedule_warms_up_then_decays() {
+        let o = OptimConfig {
+            epochs: 11,
+            warmup_epochs: 1,
+            lr: 1.0,
+            lr_min: 0.0,
+            ..OptimConfig::default()
+        };
+        assert!((o.lr_at(0.5) - 0.5).abs() < 1e-12);
+        assert!((o.lr_at(1.0) - 1.0).abs() < 1e-12);
+        // Halfway through the cosine (epoch 6 of 1..11): (1 + cos(π/2)) / 2 = 0.5.
+        assert!((o.lr_at(6.0) - 0.5).abs() < 1e-12);
+        assert!(o.lr_at(11.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_values_are_errors() {
+        assert!(VisionConfig::parse("[model]\nwidth = 0.0\n", Path::new("v.toml")).is_err());
+        assert!(ForceConfig::parse("[train]\nbatch_size = 0\n", Path::new("f.toml")).is_err());
+    }
+}

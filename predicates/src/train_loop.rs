@@ -1,0 +1,283 @@
+//! The training loop both networks share: seeded initialisation, a seeded batch order per
+//! epoch, Adam with warm-up and cosine decay, a metrics row per epoch, a checkpoint (model and
+//! optimiser state) per epoch, and resumption from the newest checkpoint.
+//!
+//! Resuming gives the same weights as an uninterrupted run: the batch order of epoch e is a
+//! function of (seed, e) alone, and the checkpoint holds the optimiser's moments.
+
+use std::sync::Mutex;
+use std::time::Instant;
+
+use burn::grad_clipping::GradientClippingConfig;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, decay::WeightDecayConfig};
+use burn::prelude::*;
+use burn::store::ModuleRecord;
+use burn::tensor::Bytes;
+use indicatif::ProgressBar;
+use rand::seq::SliceRandom;
+use rand::{SeedableRng, rngs::StdRng};
+use unbolt_datasets::{RunDir, write_atomic};
+
+use crate::config::OptimConfig;
+use crate::error::{Error, Result};
+
+/// burn's flex backend keeps one process-wide random generator: initialisations that must be
+/// reproducible take this lock around `seed` + `init`.
+static INIT_LOCK: Mutex<()> = Mutex::new(());
+
+/// Builds a module with `init` while the device's generator is seeded by `seed`, holding the
+/// process-wide lock. burn initialises parameters lazily, on first use: every parameter is
+/// touched here, in module order, so that the draws happen under the lock.
+pub fn seeded_init<M: Module>(device: &Device, seed: u64, init: impl FnOnce() -> M) -> M {
+    let _guard = INIT_LOCK
+        .lock()
+        .unwrap_or_else(|poison| poison.into_inner());
+    device.seed(seed);
+    let module = init();
+    module.visit(&mut Materialise);
+    module
+}
+
+/// Visits every float parameter, which initialises a lazy one.
+struct Materialise;
+
+impl burn::module::ModuleVisitor for Materialise {
+    fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<Tensor<D>>) {
+        let _ = param.val();
+    }
+}
+
+/// The devices of a run: autodiff for training, plain for validation and export.
+#[derive(Debug, Clone)]
+pub struct Devices {
+    /// Autodiff device the network trains on.
+    pub train: Device,
+    /// The same device without autodiff.
+    pub eval: Device,
+}
+
+impl Devices {
+    /// burn's flex CPU backend (single-threaded as the workspace builds it).
+    pub fn flex() -> Self {
+        let eval = Device::flex();
+        Self {
+            train: eval.clone().autodiff(),
+            eval,
+        }
+    }
+}
+
+/// What a network task provides to the loop.
+pub(crate) trait Task {
+    /// The network.
+    type Net: Module + Clone;
+
+    /// Number of training samples.
+    fn train_len(&self) -> usize;
+
+    /// Loss of the training samples at `indices` (a scalar, differentiable). `epoch_seed` is
+    /// a function of the run's seed and the epoch, for seeded per-sample augmentation.
+    fn loss(
+        &self,
+        net: &Self::Net,
+        indices: &[usize],
+        epoch_seed: u64,
+        device: &Device,
+    ) -> Result<Tensor<1>>;
+
+    /// Names of the validation metrics, in column order.
+    fn metric_names(&self) -> Vec<String>;
+
+    /// Validation metrics of an inference-mode network (`net.valid()`), in `metric_names`
+    /// order.
+    fn validate(&self, net: &Self::Net, device: &Device) -> Result<Vec<f64>>;
+}
+
+/// Options that do not change the result (and so are not part of the config).
+#[derive(Debug, Clone)]
+pub struct LoopOptions {
+    /// Progress bar (hidden when not on a terminal); its length is set to the step count.
+    pub progress: ProgressBar,
+    /// Stop after this many epochs in total (simulates an interruption; the run stays
+    /// resumable).
+    pub stop_after_epochs: Option<usize>,
+}
+
+impl Default for LoopOptions {
+    fn default() -> Self {
+        Self {
+            progress: ProgressBar::hidden(),
+            stop_after_epochs: None,
+        }
+    }
+}
+
+/// What the loop returns.
+pub(crate) struct LoopOutcome<N> {
+    /// The network after the last epoch run.
+    pub net: N,
+    /// Epochs completed in total.
+    pub epochs_done: usize,
+    /// Whether every configured epoch ran.
+    pub complete: bool,
+}
+
+const MODEL_EXT: &str = "model.bpk";
+const OPTIM_EXT: &str = "optim.bpk";
+
+fn adam(cfg: &OptimConfig) -> ModuleOptimizer {
+    let mut adam = AdamConfig::new();
+    if cfg.weight_decay > 0.0 {
+        adam = adam.with_weight_decay(Some(WeightDecayConfig::new(cfg.weight_decay as f32)));
+    }
+    if cfg.grad_clip > 0.0 {
+        adam = adam.with_grad_clipping(Some(GradientClippingConfig::Norm(cfg.grad_clip as f32)));
+    }
+    adam.init()
+}
+
+fn record_err(path: &std::path::Path, e: impl std::fmt::Display) -> Error {
+    Error::model(path, format!("checkpoint: {e}"))
+}
+
+/// Trains `net` (freshly initialised or loaded by the caller) under `run`, resuming from the
+/// run's newest checkpoint if it has one.
+pub(crate) fn run<T: Task>(
+    task: &T,
+    mut net: T::Net,
+    cfg: &OptimConfig,
+    run: &RunDir,
+    devices: &Devices,
+    options: &LoopOptions,
+) -> Result<LoopOutcome<T::Net>> {
+    let device = &devices.train;
+    let n = task.train_len();
+    if n == 0 {
+        return Err(Error::NotEnoughData {
+            what: "training samples".into(),
+            needed: 1,
+            found: 0,
+        });
+    }
+    let mut optim = adam(cfg);
+    let mut header = vec!["epoch".to_string(), "lr".into(), "train_loss".into()];
+    header.extend(task.metric_names());
+    header.push("wall_s".into());
+
+    let mut start_epoch = 0;
+    let mut rows: Vec<Vec<f64>> = Vec::new();
+    if let Some((epoch, model_path)) = run.latest_checkpoint(MODEL_EXT)? {
+        let optim_path = run.checkpoint_path(epoch, OPTIM_EXT);
+        let model_bytes = std::fs::read(&model_path).map_err(Error::io(&model_path))?;
+        let optim_bytes = std::fs::read(&optim_path).map_err(Error::io(&optim_path))?;
+        let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(model_bytes))
+            .map_err(|e| record_err(&model_path, e))?;
+        net = net
+            .try_load_record(record)
+            .map_err(|e| record_err(&model_path, e))?;
+        optim = optim
+            .from_bytes(Bytes::from_bytes_vec(optim_bytes))
+            .map_err(|e| record_err(&optim_path, e))?;
+        start_epoch = epoch + 1;
+        for (i, line) in run.metrics_rows()?.iter().take(start_epoch).enumerate() {
+            let row: std::result::Result<Vec<f64>, _> =
+                line.split(',').map(str::parse::<f64>).collect();
+            rows.push(row.map_err(|e| {
+                Error::model(run.path().join("metrics.csv"), format!("row {i}: {e}"))
+            })?);
+        }
+        tracing::info!(epoch = start_epoch, run = %run.path().display(), "resuming");
+    }
+
+    let batches = n.div_ceil(cfg.batch_size);
+    let last_epoch = options
+        .stop_after_epochs
+        .map_or(cfg.epochs, |s| s.min(cfg.epochs));
+    options.progress.set_length((cfg.epochs * batches) as u64);
+    options
+        .progress
+        .set_position((start_epoch * batches) as u64);
+    let started = Instant::now();
+    for epoch in start_epoch..last_epoch {
+        let epoch_seed = cfg.seed ^ 0x9e37_79b9_7f4a_7c15u64.wrapping_mul(epoch as u64 + 1);
+        let mut order: Vec<usize> = (0..n).collect();
+        order.shuffle(&mut StdRng::seed_from_u64(epoch_seed));
+        let mut loss_sum = 0.0;
+        let mut lr = cfg.lr;
+        for (b, chunk) in order.chunks(cfg.batch_size).enumerate() {
+            lr = cfg.lr_at(epoch as f64 + b as f64 / batches as f64);
+            let loss = task.loss(&net, chunk, epoch_seed, device)?;
+            let value: f64 = loss.clone().into_scalar::<f32>().into();
+            if !value.is_finite() {
+                return Err(Error::Diverged {
+                    epoch,
+                    batch: b,
+                    loss: value,
+                });
+            }
+            loss_sum += value * chunk.len() as f64;
+            let grads = GradientsParams::from_grads(loss.backward(), &net);
+            net = optim.step(lr, net, grads);
+            options.progress.inc(1);
+        }
+        let metrics = task.validate(&net.valid(), &devices.eval)?;
+        let mut row = vec![epoch as f64, lr, loss_sum / n as f64];
+        row.extend(&metrics);
+        row.push(started.elapsed().as_secs_f64());
+        tracing::info!(
+            epoch,
+            train_loss = row[2],
+            "{}",
+            task.metric_names()
+                .iter()
+                .zip(&metrics)
+                .map(|(k, v)| format!("{k}={v:.4}"))
+                .collect::<Vec<_>>()
+                .join(" ")
+        );
+        rows.push(row);
+        let text_rows: Vec<String> = rows
+            .iter()
+            .map(|r| {
+                r.iter()
+                    .map(|v| format!("{v}"))
+                    .collect::<Vec<_>>()
+                    .join(",")
+            })
+            .collect();
+        save_checkpoint(run, epoch, &net, &optim)?;
+        run.write_metrics(&header.join(","), &text_rows)?;
+        // Keep the newest two checkpoints: one to resume from, one in case it is torn.
+        if epoch >= 2 {
+            for ext in [MODEL_EXT, OPTIM_EXT] {
+                let _ = std::fs::remove_file(run.checkpoint_path(epoch - 2, ext));
+            }
+        }
+    }
+    let epochs_done = last_epoch.max(start_epoch);
+    Ok(LoopOutcome {
+        net,
+        epochs_done,
+        complete: epochs_done >= cfg.epochs,
+    })
+}
+
+fn save_checkpoint<N: Module + Clone>(
+    run: &RunDir,
+    epoch: usize,
+    net: &N,
+    optim: &ModuleOptimizer,
+) -> Result<()> {
+    let model_path = run.checkpoint_path(epoch, MODEL_EXT);
+    let optim_path = run.checkpoint_path(epoch, OPTIM_EXT);
+    let model = net
+        .clone()
+        .into_record()
+        .into_bytes()
+        .map_err(|e| record_err(&model_path, e))?;
+    let opt = optim.into_bytes().map_err(|e| record_err(&optim_path, e))?;
+    // The optimiser first: a model file is what marks the checkpoint as present.
+    write_atomic(&optim_path, &opt)?;
+    write_atomic(&model_path, &model)?;
+    Ok(())
+}

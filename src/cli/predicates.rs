@@ -1,0 +1,469 @@
+//! `unbolt train vision|force`, `unbolt eval predicates` (Tables C.5 and C.6) and the demo's
+//! perception stage: the neural predicates of `unbolt-predicates` on the command line.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use serde_json::{Value, json};
+use unbolt_datasets::{
+    Distribution, GenKinds, GenSpec, Manifest, Split, VisionSample, write_dataset,
+};
+use unbolt_predicates::{
+    DataConfig, Devices, ExperimentConfig, ForceConfig, LoopOptions, PAPER_C5, PAPER_C6,
+    PREDICATES, PaperRow, PredicateReport, SweepConfig, SweepResult, SweepTable, TrainSummary,
+    VisionConfig, load_vision, run_sweep, train_force, train_vision,
+};
+
+/// Arguments of `unbolt train vision` and `unbolt train force`.
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// Experiment config, e.g. experiments/predicates/vision.toml.
+    #[arg(long)]
+    config: PathBuf,
+    /// A previous model directory (models/<family>/<version>) to continue from.
+    #[arg(long)]
+    init_from: Option<PathBuf>,
+    /// Run directory (default runs/<config name>); rerunning it resumes an interrupted run.
+    #[arg(long)]
+    run_dir: Option<PathBuf>,
+}
+
+fn run_dir(args: &TrainArgs, name: &str) -> PathBuf {
+    args.run_dir
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("runs").join(name))
+}
+
+fn options(what: &str) -> LoopOptions {
+    LoopOptions {
+        progress: crate::cli::progress::bar(0, what),
+        stop_after_epochs: None,
+    }
+}
+
+fn print_summary(s: &TrainSummary) -> Result<ExitCode> {
+    println!("{}", serde_json::to_string_pretty(s)?);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `unbolt train vision`.
+pub fn train_vision_cmd(args: &TrainArgs) -> Result<ExitCode> {
+    let mut cfg = VisionConfig::load(&args.config)?;
+    if args.init_from.is_some() {
+        cfg.init_from.clone_from(&args.init_from);
+    }
+    let dir = run_dir(args, &cfg.name);
+    let summary = train_vision(&cfg, &dir, &options("vision"))
+        .with_context(|| format!("training vision in {}", dir.display()))?;
+    print_summary(&summary)
+}
+
+/// `unbolt train force`.
+pub fn train_force_cmd(args: &TrainArgs) -> Result<ExitCode> {
+    let mut cfg = ForceConfig::load(&args.config)?;
+    if args.init_from.is_some() {
+        cfg.init_from.clone_from(&args.init_from);
+    }
+    let dir = run_dir(args, &cfg.name);
+    let summary = train_force(&cfg, &dir, &options("force"))
+        .with_context(|| format!("training force in {}", dir.display()))?;
+    print_summary(&summary)
+}
+
+/// Arguments of `unbolt eval predicates`.
+#[derive(Debug, Args)]
+pub struct EvalPredicatesArgs {
+    /// Sweep configs (each names its table, c5 or c6); default experiments/predicates/c5.toml
+    /// and c6.toml, or their .smoke variants with --smoke.
+    #[arg(long)]
+    config: Vec<PathBuf>,
+    /// Use the smoke-sized default configs.
+    #[arg(long)]
+    smoke: bool,
+    /// Directory for c5.{md,json} and c6.{md,json} (c5.smoke.* and c6.smoke.* for smoke
+    /// configs).
+    #[arg(long, default_value = "reports")]
+    out: PathBuf,
+}
+
+/// `unbolt eval predicates`: the sweeps run side by side (one core each), then the reports.
+pub fn eval_predicates(args: &EvalPredicatesArgs) -> Result<ExitCode> {
+    let configs: Vec<PathBuf> = if args.config.is_empty() {
+        let suffix = if args.smoke { ".smoke" } else { "" };
+        ["c5", "c6"]
+            .iter()
+            .map(|t| PathBuf::from(format!("experiments/predicates/{t}{suffix}.toml")))
+            .collect()
+    } else {
+        args.config.clone()
+    };
+    let sweeps: Vec<(PathBuf, SweepConfig)> = configs
+        .iter()
+        .map(|p| Ok((p.clone(), SweepConfig::load(p)?)))
+        .collect::<Result<_>>()?;
+    let bar = crate::cli::progress::bar(
+        sweeps.iter().map(|(_, c)| c.sizes.len() as u64).sum(),
+        "sweep points",
+    );
+    let results: Vec<Result<SweepResult>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = sweeps
+            .iter()
+            .map(|(path, cfg)| {
+                let bar = bar.clone();
+                scope.spawn(move || {
+                    run_sweep(cfg, &LoopOptions::default(), &|_, _| bar.inc(1))
+                        .with_context(|| format!("sweep {}", path.display()))
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join()
+                    .unwrap_or_else(|_| Err(anyhow::anyhow!("a sweep panicked")))
+            })
+            .collect()
+    });
+    bar.finish_and_clear();
+    for ((path, _), result) in sweeps.iter().zip(results) {
+        let result = result?;
+        let (md, json) = match result.table {
+            SweepTable::C5 => {
+                let latency = vision_latency(&result)?;
+                report(&result, path, &PAPER_C5, Some(latency))
+            }
+            SweepTable::C6 => report(&result, path, &PAPER_C6, None),
+        };
+        let table = match result.table {
+            SweepTable::C5 => "c5",
+            SweepTable::C6 => "c6",
+        };
+        // Smoke configs (`*.smoke.toml`) write `c5.smoke.md`, never over the full report.
+        let smoke = path
+            .file_stem()
+            .is_some_and(|stem| stem.to_string_lossy().ends_with(".smoke"));
+        let name = if smoke {
+            format!("{table}.smoke")
+        } else {
+            table.to_string()
+        };
+        let (md_path, json_path) = crate::report::write(&args.out, &name, &md, &json)?;
+        println!("{}\n{}", md_path.display(), json_path.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Single-image inference time of the sweep's final vision model on this core.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+struct Latency {
+    median_ms: f64,
+    p90_ms: f64,
+    images: usize,
+}
+
+fn vision_latency(result: &SweepResult) -> Result<Latency> {
+    let last = result.points.last().context("sweep without points")?;
+    let devices = Devices::flex();
+    let (_, predictor) = load_vision(&last.model_dir, &devices)?;
+    let images = 100;
+    let mut times = Vec::with_capacity(images);
+    for i in 0..images + 10 {
+        let pixels: Vec<u8> = (0..predictor.norm.image_px * predictor.norm.image_px * 3)
+            .map(|k| ((k * 31 + i * 7) % 251) as u8)
+            .collect();
+        let t = Instant::now();
+        let _ = predictor.predict_hwc(&pixels)?;
+        if i >= 10 {
+            times.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    Ok(Latency {
+        median_ms: times[images / 2],
+        p90_ms: times[images * 9 / 10],
+        images,
+    })
+}
+
+fn fmt_opt(v: Option<f64>, digits: usize) -> String {
+    v.map_or("—".into(), |v| format!("{v:.digits$}"))
+}
+
+fn report(
+    r: &SweepResult,
+    config: &Path,
+    paper: &[PaperRow],
+    latency: Option<Latency>,
+) -> (String, Value) {
+    let (title, network) = match r.table {
+        SweepTable::C5 => (
+            "Table C.5 — vision network pose error",
+            "vision (MobileNetV3-Small style)",
+        ),
+        SweepTable::C6 => ("Table C.6 — force network pose error", "force (LSTM)"),
+    };
+    let mut md = format!("# {title}\n\n");
+    let mode = if r.config.incremental {
+        format!(
+            "incrementally: each size starts from the previous size's model ({} epochs after the first size's {})",
+            r.config.incremental_epochs,
+            match r.table {
+                SweepTable::C5 => r.config.vision.train.epochs,
+                SweepTable::C6 => r.config.force.train.epochs,
+            }
+        )
+    } else {
+        "from scratch at each size".to_string()
+    };
+    let _ = writeln!(
+        md,
+        "Produced by `unbolt eval predicates --config {}`. The {network} network is trained {mode} \
+         on the first n samples of the lab training split (dataset manifest `{}`), and measured on \
+         the {} held-out lab test samples ({} of them with the pattern visible, over which the \
+         pose errors are taken) and on {} samples of the `line` distribution, which it never \
+         trains on.\n",
+        config.display(),
+        &r.lab_manifest_sha256[..12.min(r.lab_manifest_sha256.len())],
+        r.lab_test_samples,
+        r.lab_test_visible,
+        r.line_samples
+    );
+    md.push_str(
+        "Position error: the 3-D Euclidean error of the estimated position, RMSE = √mean‖Δp‖², \
+         MAE = mean‖Δp‖ (per-axis RMSEs in the JSON). Orientation error: the angle between the \
+         estimated and the true screw axis (the tilt that insertion must correct). The head's \
+         rotation about its own axis is reported apart as yaw, modulo the head's symmetry. The \
+         paper does not define its measures; these are ours.\n\n",
+    );
+    md.push_str(
+        "| training samples | pos RMSE paper (mm) | pos RMSE ours | pos MAE paper | pos MAE ours | \
+         ori RMSE paper (°) | ori RMSE ours | ori MAE paper | ori MAE ours | yaw RMSE ours (°) | \
+         line pos RMSE | line ori RMSE | epochs | train (s) |\n",
+    );
+    md.push_str("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+    for p in &r.points {
+        // The paper's row of the same size, if the sweep has one (smoke sizes do not).
+        let pr = paper.iter().find(|row| row.samples == p.size);
+        let samples = if p.train_samples == p.size {
+            p.size.to_string()
+        } else {
+            format!("{} ({} available)", p.size, p.train_samples)
+        };
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.3} | {} | {:.3} | {} | {:.3} | {} | {:.3} | {:.2} | {} | {} | {} | {:.0} |",
+            samples,
+            fmt_opt(pr.map(|r| r.position_rmse_mm), 3),
+            p.lab.position_rmse_mm,
+            fmt_opt(pr.and_then(|r| r.position_mae_mm), 2),
+            p.lab.position_mae_mm,
+            fmt_opt(pr.map(|r| r.orientation_rmse_deg), 3),
+            p.lab.orientation_rmse_deg,
+            fmt_opt(pr.and_then(|r| r.orientation_mae_deg), 2),
+            p.lab.orientation_mae_deg,
+            p.lab.yaw_rmse_deg,
+            fmt_opt(p.line.map(|l| l.position_rmse_mm), 3),
+            fmt_opt(p.line.map(|l| l.orientation_rmse_deg), 3),
+            p.epochs,
+            p.train_wall_s
+        );
+    }
+    // A sweep at other sizes (a smoke run) still shows the paper's rows it is compared with.
+    let unmatched: Vec<&PaperRow> = paper
+        .iter()
+        .filter(|row| r.points.iter().all(|p| p.size != row.samples))
+        .collect();
+    if !unmatched.is_empty() {
+        md.push_str(
+            "\nThe paper's rows at sizes this sweep did not run:\n\n\
+             | training samples | pos RMSE (mm) | pos MAE (mm) | ori RMSE (°) | ori MAE (°) |\n\
+             |---:|---:|---:|---:|---:|\n",
+        );
+        for row in unmatched {
+            let _ = writeln!(
+                md,
+                "| {} | {:.3} | {} | {:.3} | {} |",
+                row.samples,
+                row.position_rmse_mm,
+                fmt_opt(row.position_mae_mm, 2),
+                row.orientation_rmse_deg,
+                fmt_opt(row.orientation_mae_deg, 2)
+            );
+        }
+    }
+    if r.table == SweepTable::C6 {
+        md.push_str(
+            "\nThe paper prints the second size of Table C.6 as 2760; the sizes are multiples of \
+             880, so we read it as 1760.\n",
+        );
+    }
+    let (goal_p, goal_o) = paper
+        .last()
+        .map_or((0.0, 0.0), |p| (p.position_rmse_mm, p.orientation_rmse_deg));
+    let full_size = paper.last().map(|p| p.samples);
+    if let Some(last) = r.points.last() {
+        if Some(last.size) == full_size {
+            let verdict = |ours: f64, goal: f64| if ours <= goal { "met" } else { "missed" };
+            let _ = writeln!(
+                md,
+                "\nGoal at the largest size: position RMSE ≤ {goal_p} mm ({}: {:.3} mm), \
+                 orientation RMSE ≤ {goal_o}° ({}: {:.3}°).",
+                verdict(last.lab.position_rmse_mm, goal_p),
+                last.lab.position_rmse_mm,
+                verdict(last.lab.orientation_rmse_deg, goal_o),
+                last.lab.orientation_rmse_deg
+            );
+        } else {
+            let _ = writeln!(
+                md,
+                "\nThe goal (position RMSE ≤ {goal_p} mm, orientation RMSE ≤ {goal_o}° at {} \
+                 samples) applies to the full sweep; these sizes are not the paper's.",
+                full_size.unwrap_or(0)
+            );
+        }
+    }
+    let _ = writeln!(
+        md,
+        "Sweep wall time {:.0} s on this machine (of which {:.0} s opening or generating the \
+         data).",
+        r.wall_s, r.data_wall_s
+    );
+    if let Some(l) = latency {
+        let _ = writeln!(
+            md,
+            "Vision inference of the final model, one image, one core: median {:.2} ms, 90th \
+             percentile {:.2} ms over {} images (goal ≤ 3 ms).",
+            l.median_ms, l.p90_ms, l.images
+        );
+    }
+    md.push_str(&predicate_table(r));
+    let json = json!({
+        "table": match r.table { SweepTable::C5 => "c5", SweepTable::C6 => "c6" },
+        "config_file": config.display().to_string(),
+        "paper": paper,
+        "result": r,
+        "inference_latency": latency,
+    });
+    (md, json)
+}
+
+fn predicate_table(r: &SweepResult) -> String {
+    let mut md = String::from(
+        "\n## Predicates of this network at the largest size\n\nThresholds τ were calibrated on \
+         the lab validation split (rule in the model card); precision, recall and the expected \
+         calibration error (ECE, 10 bins) are measured on the lab test split and on the line \
+         samples. `target_match` and `exist_sleeve` are scored against a simulated inventory \
+         drawn per sample (mounted sleeve uniform over the six, a magazine of three); \
+         `familiar_scenes` counts lab scenes as familiar and line scenes as not, so on the line \
+         samples it has no positive: its precision there is 0 as soon as one line scene is \
+         called familiar, and its recall is 1 by convention.\n\n\
+         | predicate | source | τ | lab precision | lab recall | lab ECE | line precision | \
+         line recall | line ECE |\n|---|---|---:|---:|---:|---:|---:|---:|---:|\n",
+    );
+    let cell = |rep: Option<&PredicateReport>| {
+        rep.map_or("— | — | —".to_string(), |p| {
+            format!("{:.3} | {:.3} | {:.3}", p.precision, p.recall, p.ece)
+        })
+    };
+    for spec in PREDICATES {
+        let Some(tau) = r.thresholds.get(spec.name) else {
+            continue;
+        };
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.3} | {} | {} |",
+            spec.name,
+            spec.source.name(),
+            tau,
+            cell(r.predicates_lab.get(spec.name)),
+            cell(r.predicates_line.get(spec.name))
+        );
+    }
+    md.push_str(
+        "\n`have_coarse_pose`, `near_screw` and `above_screw` are geometric tests on the pose \
+         estimate, not networks: their confidence is the probability of the condition under the \
+         estimate's Gaussian, whose accuracy is the table above.\n",
+    );
+    md
+}
+
+/// The demo's perception stage: a small lab dataset, both networks smoke-trained, their test
+/// metrics.
+pub fn demo_stage(args: &crate::demo::DemoArgs) -> Result<crate::demo::StageReport> {
+    let work = args.work.join("perception");
+    let data = work.join(format!("data-seed-{}", args.seed));
+    if !Manifest::exists(&data) {
+        let spec = GenSpec {
+            distribution: Distribution::Lab,
+            kinds: GenKinds::Both,
+            samples: 240,
+            seed: args.seed,
+            image_px: 64,
+            force_steps: 150,
+            ..GenSpec::default()
+        };
+        write_dataset(&data, &spec, &|_| {}).context("generating the perception data")?;
+    }
+    let data_cfg = DataConfig {
+        dataset: data.clone(),
+        ..DataConfig::default()
+    };
+    let mut vision = VisionConfig::parse(
+        "name = \"demo-vision\"\n[model]\nwidth = 0.35\nhidden = 64\n[train]\nepochs = 3\nbatch_size = 16\n",
+        Path::new("<demo>"),
+    )?;
+    vision.data = data_cfg.clone();
+    vision.train.seed = args.seed;
+    vision.export.models = work.join("models");
+    let mut force = ForceConfig::parse(
+        "name = \"demo-force\"\n[train]\nepochs = 6\nbatch_size = 32\n",
+        Path::new("<demo>"),
+    )?;
+    force.data = data_cfg;
+    force.train.seed = args.seed;
+    force.export.models = work.join("models");
+    let run_root = work.join("runs").join(format!("seed-{}", args.seed));
+    let v = train_vision(&vision, &run_root.join("vision"), &LoopOptions::default())?;
+    let f = train_force(&force, &run_root.join("force"), &LoopOptions::default())?;
+    let get = |s: &TrainSummary, key: &str| -> f64 {
+        s.metrics["test"]["pose"][key].as_f64().unwrap_or(f64::NAN)
+    };
+    let test_count = unbolt_datasets::SampleSet::<VisionSample>::open(&data)?
+        .split(Split::Test)
+        .len();
+    if test_count == 0 {
+        bail!("the demo dataset has no test samples");
+    }
+    let markdown = format!(
+        "240 lab samples of each kind (64 px images, 150-step traces), seed {}; both networks \
+         smoke-trained ({} and {} epochs) and measured on the {} test samples. Smoke size: \
+         the figures show the pipeline works, not what the networks can do (see `unbolt eval \
+         predicates`).\n\n\
+         | network | pos RMSE (mm) | ori RMSE (°) | model |\n|---|---:|---:|---|\n\
+         | vision | {:.2} | {:.2} | {} |\n| force | {:.3} | {:.3} | {} |\n",
+        args.seed,
+        v.epochs,
+        f.epochs,
+        test_count,
+        get(&v, "position_rmse_mm"),
+        get(&v, "orientation_rmse_deg"),
+        v.model_dir
+            .as_deref()
+            .map(|p| p.display().to_string())
+            .unwrap_or_default(),
+        get(&f, "position_rmse_mm"),
+        get(&f, "orientation_rmse_deg"),
+        f.model_dir
+            .as_deref()
+            .map(|p| p.display().to_string())
+            .unwrap_or_default(),
+    );
+    Ok(crate::demo::StageReport {
+        markdown,
+        json: json!({"vision": v, "force": f}),
+    })
+}

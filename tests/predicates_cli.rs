@@ -1,0 +1,274 @@
+//! End-to-end tests of `unbolt train vision|force` and `unbolt eval predicates` at smoke size:
+//! the files they write, resumption of a run directory, incremental training from an exported
+//! model, the C.5/C.6 reports, and the errors for bad configs.
+
+use std::fs;
+use std::path::Path;
+use std::process::Command;
+
+use unbolt_predicates::ModelCard;
+
+fn unbolt(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_unbolt"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = unbolt(args);
+    assert!(
+        out.status.success(),
+        "unbolt {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).expect("utf-8 stdout")
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 temp path")
+}
+
+/// A config file in `dir` whose data and models live under `dir`.
+fn write_config(dir: &Path, name: &str, body: &str) -> std::path::PathBuf {
+    let path = dir.join(name);
+    let text = body.replace("@", s(dir));
+    fs::write(&path, text).expect("the config is written");
+    path
+}
+
+const VISION: &str = r#"
+name = "v"
+[data]
+dataset = "@/lab-vision"
+[data.generate]
+distribution = "lab"
+kinds = "vision"
+samples = 80
+seed = 1
+image_px = 64
+[model]
+width = 0.35
+hidden = 32
+[train]
+epochs = 2
+batch_size = 16
+[export]
+models = "@/models"
+"#;
+
+const FORCE: &str = r#"
+name = "f"
+[data]
+dataset = "@/lab-force"
+[data.generate]
+distribution = "lab"
+kinds = "force"
+samples = 80
+seed = 2
+force_steps = 90
+[model]
+pool = 3
+lstm_hidden = 16
+hidden = 16
+[train]
+epochs = 3
+batch_size = 16
+[export]
+models = "@/models"
+"#;
+
+#[test]
+fn train_exports_models_resumes_and_continues_incrementally() {
+    let tmp = tempfile::tempdir().unwrap();
+    let vision = write_config(tmp.path(), "vision.toml", VISION);
+    let run = tmp.path().join("runs/v");
+    let out = ok(&[
+        "train",
+        "vision",
+        "--config",
+        s(&vision),
+        "--run-dir",
+        s(&run),
+    ]);
+    let summary: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(summary["complete"], true);
+    let v1 = tmp.path().join("models/vision/v1");
+    assert!(v1.join("model.safetensors").is_file());
+    let card = ModelCard::read(&v1.join("card.json")).unwrap();
+    assert_eq!(
+        card.dataset.train + card.dataset.val + card.dataset.test,
+        80
+    );
+    assert_eq!(
+        fs::read_to_string(tmp.path().join("models/vision/current"))
+            .unwrap()
+            .trim(),
+        "v1"
+    );
+    // metrics.csv: a header and one row per epoch.
+    let csv = fs::read_to_string(run.join("metrics.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 3);
+    assert!(csv.starts_with("epoch,lr,train_loss,val_pos_rmse_mm"));
+
+    // The same run again: finished, not retrained, no new version.
+    ok(&[
+        "train",
+        "vision",
+        "--config",
+        s(&vision),
+        "--run-dir",
+        s(&run),
+    ]);
+    assert!(!tmp.path().join("models/vision/v2").exists());
+
+    // Incremental training from v1 into a new run: v2, which names v1.
+    let run2 = tmp.path().join("runs/v-inc");
+    ok(&[
+        "train",
+        "vision",
+        "--config",
+        s(&vision),
+        "--init-from",
+        s(&v1),
+        "--run-dir",
+        s(&run2),
+    ]);
+    let card2 = ModelCard::read(&tmp.path().join("models/vision/v2/card.json")).unwrap();
+    assert_eq!(card2.init_from.as_deref(), Some(s(&v1)));
+
+    let force = write_config(tmp.path(), "force.toml", FORCE);
+    ok(&[
+        "train",
+        "force",
+        "--config",
+        s(&force),
+        "--run-dir",
+        s(&tmp.path().join("runs/f")),
+    ]);
+    let fcard = ModelCard::read(&tmp.path().join("models/force/v1/card.json")).unwrap();
+    assert!(fcard.thresholds.contains_key("clamped"));
+    // A vision model cannot seed a force network.
+    let out = unbolt(&[
+        "train",
+        "force",
+        "--config",
+        s(&force),
+        "--init-from",
+        s(&v1),
+        "--run-dir",
+        s(&tmp.path().join("runs/f2")),
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not a force network"));
+}
+
+#[test]
+fn a_typo_in_a_config_names_the_file_and_the_key() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bad = write_config(tmp.path(), "bad.toml", "[train]\nepoks = 3\n");
+    let out = unbolt(&["train", "vision", "--config", s(&bad)]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.toml") && err.contains("epoks"), "{err}");
+}
+
+const C5: &str = r#"
+table = "c5"
+sizes = [40, 60]
+incremental = true
+incremental_epochs = 1
+work = "@/eval"
+[lab]
+dataset = "@/lab-vision"
+[lab.generate]
+distribution = "lab"
+kinds = "vision"
+samples = 90
+seed = 1
+image_px = 64
+[line]
+dataset = "@/line-vision"
+[line.generate]
+distribution = "line"
+kinds = "vision"
+samples = 20
+seed = 9
+image_px = 64
+[vision.model]
+width = 0.35
+hidden = 32
+[vision.train]
+epochs = 1
+batch_size = 16
+"#;
+
+const C6: &str = r#"
+table = "c6"
+sizes = [30, 60]
+incremental = false
+threads = 2
+work = "@/eval"
+[lab]
+dataset = "@/lab-force"
+[lab.generate]
+distribution = "lab"
+kinds = "force"
+samples = 90
+seed = 2
+force_steps = 90
+[line]
+dataset = "@/line-force"
+[line.generate]
+distribution = "line"
+kinds = "force"
+samples = 20
+seed = 9
+force_steps = 90
+[force.model]
+pool = 3
+lstm_hidden = 16
+hidden = 16
+[force.train]
+epochs = 2
+batch_size = 16
+"#;
+
+#[test]
+fn eval_predicates_writes_both_tables_beside_the_paper() {
+    let tmp = tempfile::tempdir().unwrap();
+    let c5 = write_config(tmp.path(), "c5.toml", C5);
+    let c6 = write_config(tmp.path(), "c6.toml", C6);
+    let reports = tmp.path().join("reports");
+    ok(&[
+        "eval",
+        "predicates",
+        "--config",
+        s(&c5),
+        "--config",
+        s(&c6),
+        "--out",
+        s(&reports),
+    ]);
+    let md5 = fs::read_to_string(reports.join("c5.md")).unwrap();
+    // The paper's first and last rows of Table C.5 are beside ours.
+    assert!(md5.contains("8.78") && md5.contains("1.19"), "{md5}");
+    assert!(md5.contains("| 40 |") && md5.contains("| 60 |"), "{md5}");
+    assert!(md5.contains("target_aim") && md5.contains("familiar_scenes"));
+    let j5: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(reports.join("c5.json")).unwrap()).unwrap();
+    let points = j5["result"]["points"].as_array().unwrap();
+    assert_eq!(points.len(), 2);
+    for p in points {
+        let rmse = p["lab"]["position_rmse_mm"].as_f64().unwrap();
+        assert!(rmse.is_finite() && rmse > 0.0);
+        assert!(p["line"]["position_rmse_mm"].as_f64().unwrap().is_finite());
+    }
+    assert!(j5["inference_latency"]["median_ms"].as_f64().unwrap() > 0.0);
+    let md6 = fs::read_to_string(reports.join("c6.md")).unwrap();
+    assert!(md6.contains("0.785") && md6.contains("0.433"), "{md6}");
+    assert!(md6.contains("clamped") && md6.contains("disassembled"));
+    let j6: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(reports.join("c6.json")).unwrap()).unwrap();
+    assert_eq!(j6["result"]["points"].as_array().unwrap().len(), 2);
+}

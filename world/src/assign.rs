@@ -1,0 +1,517 @@
+//! Multi-robot task assignment (section 4.1.2): competency libraries A_r (eq. 7), the
+//! action-to-robot map f (eq. 9), the collaboration boundary B (eq. 10), coordination segments
+//! C_k at every boundary (eq. 11) and the safety distance δ between end-effectors (eq. 14).
+//! Plans stay robot-agnostic until they are assigned here.
+
+use std::collections::BTreeSet;
+
+use serde::{Deserialize, Serialize};
+
+use crate::checker::instantiate;
+use crate::error::{Error, Result};
+use crate::pddl::{Atom, Domain, Facts, Problem};
+use crate::plan::{Plan, Step};
+use crate::rules::RuleLedger;
+
+/// A robot and its competency library A_r.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RobotSkills {
+    /// Robot name (`mau`, `sau`).
+    pub robot: String,
+    /// Action primitives it can execute.
+    pub actions: BTreeSet<String>,
+}
+
+/// The competency libraries of every robot; their order breaks ties in f.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Competencies {
+    /// One entry per robot.
+    pub robots: Vec<RobotSkills>,
+}
+
+impl Competencies {
+    /// Fig. 4: move and aim_v on both robots; the MAU's sleeve primitives; the SAU's cutter.
+    pub fn fig4() -> Self {
+        let skills = |robot: &str, actions: &[&str]| RobotSkills {
+            robot: robot.to_string(),
+            actions: actions.iter().map(|a| a.to_string()).collect(),
+        };
+        Self {
+            robots: vec![
+                skills(
+                    "mau",
+                    &[
+                        "move",
+                        "aim_v",
+                        "aim_f",
+                        "recognize",
+                        "insert",
+                        "quick_dis",
+                        "clean_obs",
+                        "change",
+                        "disassemble",
+                    ],
+                ),
+                skills("sau", &["move", "aim_v", "aim", "insert_cut", "cut"]),
+            ],
+        }
+    }
+
+    /// Only the robots named, in that order (e.g. the MAU alone when the SAU is down).
+    pub fn only(&self, names: &[&str]) -> Self {
+        Self {
+            robots: names
+                .iter()
+                .filter_map(|n| self.robots.iter().find(|r| r.robot == *n).cloned())
+                .collect(),
+        }
+    }
+
+    /// Checks that every listed action exists in `domain`.
+    pub fn check(&self, domain: &Domain) -> Result<()> {
+        for r in &self.robots {
+            for a in &r.actions {
+                if domain.action(a).is_none() {
+                    return Err(Error::Invalid {
+                        what: "competency",
+                        found: format!("{}: {a}", r.robot),
+                        reason: format!("domain {} has no action {a}", domain.name),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn describe(&self) -> String {
+        self.robots
+            .iter()
+            .map(|r| {
+                format!(
+                    "{}: {}",
+                    r.robot,
+                    r.actions.iter().cloned().collect::<Vec<_>>().join(", ")
+                )
+            })
+            .collect::<Vec<_>>()
+            .join("; ")
+    }
+}
+
+/// Settings of the Task Assignment Agent.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AssignConfig {
+    /// δ: minimum distance between the end-effectors of two robots (eq. 14), metres.
+    pub safety_distance_m: f64,
+    /// Extra clearance a retreating robot keeps beyond δ, metres.
+    pub retreat_margin_m: f64,
+}
+
+impl Default for AssignConfig {
+    fn default() -> Self {
+        Self {
+            safety_distance_m: 0.35,
+            retreat_margin_m: 0.05,
+        }
+    }
+}
+
+impl AssignConfig {
+    /// Checks that the distances are finite and positive.
+    pub fn validate(&self) -> Result<()> {
+        for (field, v) in [
+            ("safety_distance_m", self.safety_distance_m),
+            ("retreat_margin_m", self.retreat_margin_m),
+        ] {
+            if !(v.is_finite() && v >= 0.0) || (field == "safety_distance_m" && v == 0.0) {
+                return Err(Error::Config {
+                    field,
+                    value: v.to_string(),
+                    reason: "a finite distance in metres, δ > 0, margin ≥ 0".to_string(),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One step of a coordination segment.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum CoordinationAction {
+    /// The previous robot sends the target's pose (local viewpoint sharing, rule 19).
+    SharePose {
+        /// Sender.
+        from: String,
+        /// Receiver.
+        to: String,
+        /// The screw whose pose is shared.
+        target: String,
+    },
+    /// The previous robot moves aside until the end-effectors are more than δ apart (eq. 14).
+    Retreat {
+        /// The robot that moves away.
+        robot: String,
+        /// Distance to keep, δ plus margin, metres.
+        clearance_m: f64,
+    },
+    /// The next robot runs a primitive that leaves the symbolic state unchanged (the SAU's
+    /// `aim` at the shared pose, Fig. 4).
+    Align {
+        /// The robot.
+        robot: String,
+        /// The primitive.
+        step: Step,
+    },
+}
+
+/// C_k: what runs between α_{k-1} and α_k when the executing robot changes.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CoordinationSegment {
+    /// k: the segment runs before this (zero-based) step.
+    pub before_step: usize,
+    /// ρ_{k-1}.
+    pub from: String,
+    /// ρ_k.
+    pub to: String,
+    /// The screw α_k acts on.
+    pub target: Option<String>,
+    /// Whether that screw was non-detachable (rusted) when the baton passed.
+    pub non_detachable: bool,
+    /// The coordination steps, in order.
+    pub actions: Vec<CoordinationAction>,
+}
+
+/// A plan step with its robot.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct AssignedStep {
+    /// Zero-based index in the plan.
+    pub index: usize,
+    /// The primitive.
+    pub step: Step,
+    /// ρ_k = f(α_k).
+    pub robot: String,
+}
+
+/// An item of Π* (eq. 11): a primitive or a coordination segment.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "item", rename_all = "snake_case")]
+pub enum Scheduled {
+    /// α_k on ρ_k.
+    Primitive(AssignedStep),
+    /// C_k.
+    Coordination(CoordinationSegment),
+}
+
+/// The assigned plan: ρ, B and the segments.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Assignment {
+    /// Every step with its robot.
+    pub steps: Vec<AssignedStep>,
+    /// B = {k | ρ_k ≠ ρ_{k-1}} (zero-based k; k = 0 when a replan continues on another robot).
+    pub boundaries: Vec<usize>,
+    /// One segment per boundary, in order.
+    pub segments: Vec<CoordinationSegment>,
+}
+
+impl Assignment {
+    /// Π*: the plan with each C_k inserted before α_k.
+    pub fn schedule(&self) -> Vec<Scheduled> {
+        let mut out = Vec::with_capacity(self.steps.len() + self.segments.len());
+        let mut seg = self.segments.iter().peekable();
+        for s in &self.steps {
+            while let Some(c) = seg.next_if(|c| c.before_step == s.index) {
+                out.push(Scheduled::Coordination(c.clone()));
+            }
+            out.push(Scheduled::Primitive(s.clone()));
+        }
+        out
+    }
+
+    /// The segment that runs before step `k`, if any.
+    pub fn segment_before(&self, k: usize) -> Option<&CoordinationSegment> {
+        self.segments.iter().find(|c| c.before_step == k)
+    }
+
+    /// Robots that take part.
+    pub fn robots(&self) -> BTreeSet<String> {
+        self.steps.iter().map(|s| s.robot.clone()).collect()
+    }
+}
+
+/// Assigns every step of `plan` (which runs from `start`) to a robot. f is the lookup in the
+/// competency libraries; where several robots can run a step, f takes the choice with the
+/// fewest collaboration boundaries over the whole plan (dynamic programming; ties go to the
+/// robot listed first). Records rules 17, 18 and 19.
+pub fn assign(
+    domain: &Domain,
+    problem: &Problem,
+    start: &Facts,
+    plan: &Plan,
+    competencies: &Competencies,
+    config: &AssignConfig,
+    ledger: &mut RuleLedger,
+) -> Result<Assignment> {
+    assign_after(
+        domain,
+        problem,
+        start,
+        plan,
+        competencies,
+        config,
+        None,
+        ledger,
+    )
+}
+
+/// [`assign`] for a plan that continues after `previous` ran the last primitive (a replan):
+/// a first step on another robot is a boundary too, with its segment before step 0.
+#[allow(clippy::too_many_arguments)]
+pub fn assign_after(
+    domain: &Domain,
+    problem: &Problem,
+    start: &Facts,
+    plan: &Plan,
+    competencies: &Competencies,
+    config: &AssignConfig,
+    previous: Option<&str>,
+    ledger: &mut RuleLedger,
+) -> Result<Assignment> {
+    config.validate()?;
+    let previous =
+        previous.and_then(|name| competencies.robots.iter().position(|r| r.robot == name));
+    let r = competencies.robots.len();
+    let can = |k: usize, robot: usize| {
+        competencies.robots[robot]
+            .actions
+            .contains(&plan.steps[k].action)
+    };
+    for (k, step) in plan.steps.iter().enumerate() {
+        let competent = (0..r).any(|robot| can(k, robot));
+        ledger.hit(17, competent);
+        if !competent {
+            return Err(Error::NoCompetentRobot {
+                step: k,
+                action: step.to_string(),
+                schema: step.action.clone(),
+                libraries: competencies.describe(),
+            });
+        }
+    }
+    // switches[k][robot]: fewest boundaries for steps k.. when step k runs on `robot`.
+    let n = plan.len();
+    const NO: usize = usize::MAX;
+    let mut switches = vec![vec![NO; r]; n];
+    for k in (0..n).rev() {
+        for robot in 0..r {
+            if !can(k, robot) {
+                continue;
+            }
+            switches[k][robot] = if k + 1 == n {
+                0
+            } else {
+                (0..r)
+                    .filter(|&next| switches[k + 1][next] != NO)
+                    .map(|next| switches[k + 1][next] + usize::from(next != robot))
+                    .min()
+                    .unwrap_or(NO)
+            };
+        }
+    }
+    let mut rho: Vec<usize> = Vec::with_capacity(n);
+    for row in &switches {
+        let cost = |robot: usize| {
+            if row[robot] == NO {
+                return NO;
+            }
+            let switch = rho
+                .last()
+                .or(previous.as_ref())
+                .map_or(0, |&prev| usize::from(prev != robot));
+            row[robot] + switch
+        };
+        let best = (0..r)
+            .min_by_key(|&robot| (cost(robot), robot))
+            .unwrap_or(0);
+        rho.push(best);
+    }
+
+    let neutral: Vec<&str> = domain
+        .actions
+        .iter()
+        .filter(|a| a.effect.is_empty() && a.params.len() == 1)
+        .map(|a| a.name.as_str())
+        .collect();
+    let mut facts = start.clone();
+    let mut steps = Vec::with_capacity(n);
+    let mut boundaries = Vec::new();
+    let mut segments = Vec::new();
+    for (k, step) in plan.steps.iter().enumerate() {
+        let robot = &competencies.robots[rho[k]];
+        let before = if k == 0 { previous } else { Some(rho[k - 1]) };
+        if let Some(prev) = before.filter(|&p| p != rho[k]) {
+            boundaries.push(k);
+            let from = competencies.robots[prev].robot.clone();
+            let target = step.target().map(str::to_string);
+            let non_detachable = target
+                .as_ref()
+                .is_some_and(|t| facts.contains(&Atom::new("target_rust", &[t])))
+                || step.action == "insert_cut"
+                || step.action == "cut";
+            let mut actions = Vec::new();
+            if let Some(t) = &target {
+                actions.push(CoordinationAction::SharePose {
+                    from: from.clone(),
+                    to: robot.robot.clone(),
+                    target: t.clone(),
+                });
+            }
+            actions.push(CoordinationAction::Retreat {
+                robot: from.clone(),
+                clearance_m: config.safety_distance_m + config.retreat_margin_m,
+            });
+            if let Some(t) = &target
+                && let Some(aim) = neutral.iter().find(|a| robot.actions.contains(**a))
+            {
+                actions.push(CoordinationAction::Align {
+                    robot: robot.robot.clone(),
+                    step: Step::new(aim, &[t]),
+                });
+            }
+            let shares = actions
+                .iter()
+                .any(|a| matches!(a, CoordinationAction::SharePose { .. }));
+            ledger.hit(18, true);
+            if non_detachable {
+                ledger.hit(19, shares);
+            }
+            segments.push(CoordinationSegment {
+                before_step: k,
+                from,
+                to: robot.robot.clone(),
+                target,
+                non_detachable,
+                actions,
+            });
+        }
+        steps.push(AssignedStep {
+            index: k,
+            step: step.clone(),
+            robot: robot.robot.clone(),
+        });
+        if let Ok(ground) = instantiate(domain, problem, step, k, None) {
+            facts = ground.apply(&facts);
+        }
+    }
+    Ok(Assignment {
+        steps,
+        boundaries,
+        segments,
+    })
+}
+
+/// The outcome of a safety-distance check (eq. 14).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Separation {
+    /// True when every pair of end-effectors is more than δ apart.
+    pub ok: bool,
+    /// The smallest distance found, metres (`None` with fewer than two robots).
+    pub min_distance_m: Option<f64>,
+    /// The closest pair.
+    pub closest: Option<(String, String)>,
+}
+
+/// Checks ‖q_r − q_r'‖ > δ for every pair of end-effector positions (world frame, metres), as
+/// supplied by the caller; records rule 18.
+pub fn check_separation(
+    positions: &[(String, [f64; 3])],
+    safety_distance_m: f64,
+    ledger: &mut RuleLedger,
+) -> Result<Separation> {
+    for (robot, p) in positions {
+        if p.iter().any(|v| !v.is_finite()) {
+            return Err(Error::Invalid {
+                what: "end-effector position",
+                found: format!("{robot}: {p:?}"),
+                reason: "positions must be finite".to_string(),
+            });
+        }
+    }
+    let mut best: Option<(f64, usize, usize)> = None;
+    for i in 0..positions.len() {
+        for j in i + 1..positions.len() {
+            let d = distance(&positions[i].1, &positions[j].1);
+            if best.is_none_or(|(b, _, _)| d < b) {
+                best = Some((d, i, j));
+            }
+        }
+    }
+    let ok = best.is_none_or(|(d, _, _)| d > safety_distance_m);
+    if best.is_some() {
+        ledger.hit(18, ok);
+    }
+    Ok(Separation {
+        ok,
+        min_distance_m: best.map(|(d, _, _)| d),
+        closest: best.map(|(_, i, j)| (positions[i].0.clone(), positions[j].0.clone())),
+    })
+}
+
+fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// Where a retreating end-effector at `from` should go so that it is `clearance_m` away from
+/// `other`: along the line from `other` through `from` (straight up when they coincide).
+pub fn retreat_point(from: [f64; 3], other: [f64; 3], clearance_m: f64) -> [f64; 3] {
+    let d = distance(&from, &other);
+    if d >= clearance_m {
+        return from;
+    }
+    let dir = if d < 1e-9 {
+        [0.0, 0.0, 1.0]
+    } else {
+        [
+            (from[0] - other[0]) / d,
+            (from[1] - other[1]) / d,
+            (from[2] - other[2]) / d,
+        ]
+    };
+    [
+        other[0] + dir[0] * clearance_m,
+        other[1] + dir[1] * clearance_m,
+        other[2] + dir[2] * clearance_m,
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn separation_and_retreat() {
+        let mut ledger = RuleLedger::new();
+        let pos = vec![
+            ("mau".to_string(), [0.0, 0.0, 0.5]),
+            ("sau".to_string(), [0.3, 0.0, 0.5]),
+        ];
+        let s = check_separation(&pos, 0.35, &mut ledger).unwrap();
+        assert!(!s.ok);
+        // Hand computation: the two points are 0.3 m apart along x.
+        assert!((s.min_distance_m.unwrap() - 0.3).abs() < 1e-12);
+        let moved = retreat_point(pos[0].1, pos[1].1, 0.4);
+        assert!((distance(&moved, &pos[1].1) - 0.4).abs() < 1e-12);
+        assert!(moved[0] < 0.0, "moves away from the SAU: {moved:?}");
+        let pos2 = vec![pos[1].clone(), ("mau".to_string(), moved)];
+        assert!(check_separation(&pos2, 0.35, &mut ledger).unwrap().ok);
+        let c = ledger.counter(18).unwrap();
+        assert_eq!((c.checked, c.passed, c.failed), (2, 1, 1));
+        let up = retreat_point([1.0, 1.0, 1.0], [1.0, 1.0, 1.0], 0.5);
+        assert_eq!(up, [1.0, 1.0, 1.5]);
+    }
+}

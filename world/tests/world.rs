@@ -1,0 +1,524 @@
+//! Public-API tests: planning, checking, assignment, monitoring and rules on the shipped domain.
+
+use std::collections::BTreeSet;
+
+use proptest::prelude::*;
+use unbolt_world::{
+    Atom, Competencies, Decision, Domain, ExampleProposer, ExperienceLibrary, GreedyProposer,
+    HeuristicKind, Literal, Monitor, MonitorConfig, Outcome, PackSpec, Plan, Problem, Reason,
+    RuleLedger, ScriptedSource, SearchConfig, Step, SymbolicSearch, Task, assign,
+    disassembly_domain, instantiate, propose_checked, search, validate,
+};
+
+fn domain() -> Domain {
+    disassembly_domain().expect("the shipped domain parses")
+}
+
+fn lit(positive: bool, predicate: &str, args: &[&str]) -> Literal {
+    Literal {
+        positive,
+        atom: Atom::new(predicate, args),
+    }
+}
+
+fn steps(plan: &Plan) -> Vec<String> {
+    plan.steps.iter().map(ToString::to_string).collect()
+}
+
+fn one_screw(d: &Domain) -> Problem {
+    PackSpec {
+        screws: 1,
+        ..PackSpec::default()
+    }
+    .generate(d)
+    .expect("valid spec")
+}
+
+#[test]
+fn the_paper_plan_for_one_screw() {
+    // Section 4.3: the optimal sequence is {Move, Aim_V, Recognition, Insert, Disassemble}.
+    let d = domain();
+    let p = one_screw(&d);
+    for config in [SearchConfig::astar(), SearchConfig::gbfs()] {
+        let (result, _) = unbolt_world::plan(&d, &p, &config).unwrap();
+        assert_eq!(
+            steps(&result.plan.unwrap()),
+            [
+                "(move s1)",
+                "(aim_v s1)",
+                "(recognize s1)",
+                "(insert s1 v1)",
+                "(disassemble s1)"
+            ]
+        );
+    }
+}
+
+#[test]
+fn astar_matches_hmax_optimum_and_gbfs_is_valid() {
+    // Two admissible heuristics must agree on the optimal cost; h_max is weak but exact enough
+    // to finish on three screws.
+    let d = domain();
+    for seed in 0..6 {
+        let p = PackSpec::random(3, seed, 0.4).generate(&d).unwrap();
+        let task = Task::ground(&d, &p).unwrap();
+        let lmcut = search(&task, &SearchConfig::astar());
+        let hmax = search(
+            &task,
+            &SearchConfig {
+                heuristic: HeuristicKind::Max,
+                ..SearchConfig::astar()
+            },
+        );
+        assert!(lmcut.stats.optimal);
+        assert_eq!(
+            lmcut.stats.plan_length, hmax.stats.plan_length,
+            "seed {seed}"
+        );
+        let gbfs = search(&task, &SearchConfig::gbfs());
+        let plan = gbfs.plan.unwrap();
+        assert!(validate(&d, &p, &plan).valid);
+        assert!(plan.len() >= lmcut.stats.plan_length.unwrap());
+    }
+}
+
+#[test]
+fn a_rusted_screw_is_cut_by_the_sau_in_between() {
+    let d = domain();
+    let p = PackSpec {
+        screws: 1,
+        rusted: 1,
+        ..PackSpec::default()
+    }
+    .generate(&d)
+    .unwrap();
+    let (result, _) = unbolt_world::plan(&d, &p, &SearchConfig::astar()).unwrap();
+    let plan = result.plan.unwrap();
+    assert_eq!(
+        steps(&plan),
+        [
+            "(move s1)",
+            "(aim_v s1)",
+            "(recognize s1)",
+            "(insert_cut s1)",
+            "(cut s1 v1)",
+            "(insert s1 v1)",
+            "(disassemble s1)"
+        ]
+    );
+    let mut ledger = RuleLedger::new();
+    let a = assign(
+        &d,
+        &p,
+        &p.init,
+        &plan,
+        &Competencies::fig4(),
+        &Default::default(),
+        &mut ledger,
+    )
+    .unwrap();
+    let robots: Vec<&str> = a.steps.iter().map(|s| s.robot.as_str()).collect();
+    assert_eq!(robots, ["mau", "mau", "mau", "sau", "sau", "mau", "mau"]);
+    assert_eq!(a.boundaries, [3, 5]);
+    assert_eq!(a.segments.len(), 2);
+    // Handing the rusted screw to the SAU shares its pose, moves the MAU aside, and lets the
+    // SAU run its symbol-neutral aim (Fig. 4).
+    let first = &a.segments[0];
+    assert!(first.non_detachable);
+    let kinds = serde_json::to_value(&first.actions).unwrap();
+    let kinds: Vec<&str> = kinds
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|a| a["kind"].as_str().unwrap())
+        .collect();
+    assert_eq!(kinds, ["share_pose", "retreat", "align"]);
+    assert_eq!(ledger.counter(19).unwrap().passed, 1);
+    assert_eq!(ledger.counter(17).unwrap().checked, 7);
+    // Π* has the two segments in place.
+    assert_eq!(a.schedule().len(), 9);
+}
+
+#[test]
+fn checker_reasons_name_step_action_and_atoms() {
+    let d = domain();
+    let p = one_screw(&d);
+    let skipped_aim = Plan::parse("(move s1)\n(recognize s1)\n", "bad.plan").unwrap();
+    let v = validate(&d, &p, &skipped_aim);
+    assert!(!v.valid);
+    assert_eq!(v.steps_applied, 1);
+    let Reason::Unsatisfied {
+        step, line, unmet, ..
+    } = &v.reasons[0]
+    else {
+        panic!("{:?}", v.reasons)
+    };
+    assert_eq!((*step, *line), (1, Some(2)));
+    assert_eq!(unmet, &vec![lit(true, "target_aim", &["s1"])]);
+    assert!(
+        v.reasons[0]
+            .to_string()
+            .contains("step 2 (line 2) (recognize s1)")
+    );
+
+    let short = Plan::parse("(move s1)\n(aim_v s1)\n", "short.plan").unwrap();
+    let v = validate(&d, &p, &short);
+    assert_eq!(
+        v.reasons,
+        vec![Reason::GoalNotReached {
+            missing: vec![lit(true, "disassembled", &["s1"])]
+        }]
+    );
+    let typo = Plan::parse("(move v1)\n", "t.plan").unwrap();
+    assert!(matches!(
+        validate(&d, &p, &typo).reasons[0],
+        Reason::WrongType { .. }
+    ));
+    let unknown = Plan::parse("(fly s1)\n", "t.plan").unwrap();
+    assert!(matches!(
+        validate(&d, &p, &unknown).reasons[0],
+        Reason::UnknownAction { .. }
+    ));
+}
+
+#[test]
+fn unlocated_screws_and_unsolvable_goals() {
+    let d = domain();
+    let spec = PackSpec {
+        screws: 3,
+        unlocated: 1,
+        seed: 3,
+        ..PackSpec::default()
+    };
+    let p = spec.generate(&d).unwrap();
+    assert_eq!(p.goal.len(), 2);
+    let missing = p
+        .objects
+        .iter()
+        .find(|(o, _)| o.starts_with('s') && !p.init.contains(&Atom::new("have_coarse_pose", &[o])))
+        .map(|(o, _)| o.clone())
+        .unwrap();
+    // Asking for the screw without a coarse pose anyway: no move can reach it (rule 1).
+    let mut asked = p.clone();
+    asked.goal.push(lit(true, "disassembled", &[&missing]));
+    let task = Task::ground(&d, &asked).unwrap();
+    assert_eq!(task.unreachable_goals.len(), 1);
+    let result = search(&task, &SearchConfig::gbfs());
+    assert_eq!(result.stats.outcome, Outcome::Unsolvable);
+    assert!(result.plan.is_none());
+}
+
+fn clamp_failure() -> Vec<Literal> {
+    vec![
+        lit(false, "clamped", &["s1"]),
+        lit(false, "target_aim", &["s1"]),
+    ]
+}
+
+#[test]
+fn monitor_reproduces_the_missed_insertion_example() {
+    // Section 4.3: the plan {Move, Aim_V, Recognize, Insert, Disassemble}; Insert misses
+    // (clamped observed false, the visual aim was wrong); pattern still holds, so the replan is
+    // {Aim_F, Insert, Disassemble}.
+    let d = domain();
+    let p = one_screw(&d);
+    let competencies = Competencies::fig4();
+    let monitor = Monitor::new(&d, &p, &competencies, MonitorConfig::default()).unwrap();
+    let mut source =
+        ScriptedSource::new(p.init.clone()).deviate("(insert s1 v1)", 0, clamp_failure());
+    let mut proposer = SymbolicSearch::new(SearchConfig::astar());
+    let mut ledger = RuleLedger::new();
+    let episode = monitor
+        .run(&mut source, &mut proposer, &mut ledger)
+        .unwrap();
+    assert!(episode.success);
+    assert_eq!(episode.replans, 1);
+    let plans: Vec<&Vec<String>> = episode
+        .decisions
+        .iter()
+        .filter_map(|d| match d {
+            Decision::Planned { plan, .. } => Some(plan),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(
+        plans[0],
+        &[
+            "(move s1)",
+            "(aim_v s1)",
+            "(recognize s1)",
+            "(insert s1 v1)",
+            "(disassemble s1)"
+        ]
+    );
+    assert_eq!(
+        plans[1],
+        &["(aim_f s1)", "(insert s1 v1)", "(disassemble s1)"]
+    );
+    assert!(episode.decisions.iter().any(|d| matches!(
+        d,
+        Decision::NotDone { action, missing, .. } if action == "(insert s1 v1)" && missing == &["(clamped s1)"]
+    )));
+    assert!(episode.decisions.iter().any(|d| matches!(
+        d,
+        Decision::PreconditionsFailed { action, unmet, .. } if action == "(disassemble s1)" && unmet == &["(clamped s1)"]
+    )));
+    let dispatched: Vec<&str> = source.dispatched.iter().map(|(s, _)| s.as_str()).collect();
+    assert_eq!(
+        dispatched,
+        [
+            "(move s1)",
+            "(aim_v s1)",
+            "(recognize s1)",
+            "(insert s1 v1)",
+            "(aim_f s1)",
+            "(insert s1 v1)",
+            "(disassemble s1)"
+        ]
+    );
+    // Rule 23 (Done_k) failed once, for the missed insertion; rule 21 passed on the replan.
+    let c23 = ledger.counter(23).unwrap();
+    assert_eq!((c23.checked, c23.failed), (7, 1));
+    assert_eq!(ledger.counter(21).unwrap().passed, 1);
+    assert_eq!(ledger.counter(14).unwrap().passed, 1);
+}
+
+#[test]
+fn monitor_hands_a_rust_found_by_recognize_to_the_sau() {
+    let d = domain();
+    let p = one_screw(&d);
+    let competencies = Competencies::fig4();
+    let monitor = Monitor::new(&d, &p, &competencies, MonitorConfig::default()).unwrap();
+    let mut source = ScriptedSource::new(p.init.clone()).deviate(
+        "(recognize s1)",
+        0,
+        vec![lit(true, "target_rust", &["s1"])],
+    );
+    let mut proposer = SymbolicSearch::new(SearchConfig::gbfs());
+    let mut ledger = RuleLedger::new();
+    let episode = monitor
+        .run(&mut source, &mut proposer, &mut ledger)
+        .unwrap();
+    assert!(episode.success);
+    assert_eq!(episode.replans, 1);
+    let by_robot: Vec<String> = source
+        .dispatched
+        .iter()
+        .map(|(s, r)| format!("{s}@{r}"))
+        .collect();
+    assert_eq!(
+        by_robot,
+        [
+            "(move s1)@mau",
+            "(aim_v s1)@mau",
+            "(recognize s1)@mau",
+            "(insert_cut s1)@sau",
+            "(cut s1 v1)@sau",
+            "(insert s1 v1)@mau",
+            "(disassemble s1)@mau"
+        ]
+    );
+    assert_eq!(source.coordinated.len(), 2);
+    assert_eq!(ledger.counter(13).unwrap().passed, 1);
+    assert_eq!(
+        ledger.counter(8).unwrap().failed,
+        1,
+        "insert blocked by the observed rust"
+    );
+}
+
+#[test]
+fn monitor_stops_at_the_replan_cap() {
+    let d = domain();
+    let p = one_screw(&d);
+    let competencies = Competencies::fig4();
+    let config = MonitorConfig {
+        max_replans: 2,
+        ..MonitorConfig::default()
+    };
+    let monitor = Monitor::new(&d, &p, &competencies, config).unwrap();
+    // Every insertion misses.
+    let mut source = ScriptedSource::new(p.init.clone());
+    for n in 0..10 {
+        source = source.deviate("(insert s1 v1)", n, clamp_failure());
+    }
+    let mut proposer = SymbolicSearch::new(SearchConfig::gbfs());
+    let mut ledger = RuleLedger::new();
+    let episode = monitor
+        .run(&mut source, &mut proposer, &mut ledger)
+        .unwrap();
+    assert!(!episode.success);
+    assert_eq!(episode.replans, 2);
+    assert!(matches!(
+        episode.decisions.last(),
+        Some(Decision::GaveUp { reason }) if reason.contains("cap")
+    ));
+}
+
+#[test]
+fn the_sau_alone_cannot_disassemble() {
+    let d = domain();
+    let p = one_screw(&d);
+    let (result, _) = unbolt_world::plan(&d, &p, &SearchConfig::gbfs()).unwrap();
+    let sau = Competencies::fig4().only(&["sau"]);
+    let mut ledger = RuleLedger::new();
+    let err = assign(
+        &d,
+        &p,
+        &p.init,
+        &result.plan.unwrap(),
+        &sau,
+        &Default::default(),
+        &mut ledger,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("step 2") && err.contains("recognize"), "{err}");
+    assert_eq!(ledger.counter(17).unwrap().failed, 1);
+}
+
+#[test]
+fn proposers_through_the_checker_loop() {
+    let d = domain();
+    let p = PackSpec {
+        screws: 4,
+        rusted: 1,
+        obstacles: 1,
+        mismatched: 1,
+        seed: 11,
+        ..PackSpec::default()
+    }
+    .generate(&d)
+    .unwrap();
+    let mut ledger = RuleLedger::new();
+    let symbolic = propose_checked(
+        &mut SymbolicSearch::new(SearchConfig::gbfs()),
+        &d,
+        &p,
+        3,
+        &mut ledger,
+    )
+    .unwrap();
+    assert!(symbolic.valid_first());
+    let greedy = propose_checked(&mut GreedyProposer::default(), &d, &p, 3, &mut ledger).unwrap();
+    assert!(greedy.rounds.len() <= 3);
+    // The paper's single example covers plain screws only: the first proposal misses the
+    // obstacle, the rust or the sleeve change and the checker rejects it; repairs then make it
+    // valid, and the library keeps what was repaired.
+    let mut examples = ExampleProposer::new(ExperienceLibrary::paper_example());
+    let checked = propose_checked(&mut examples, &d, &p, 5, &mut ledger).unwrap();
+    assert!(!checked.valid_first());
+    assert!(checked.valid(), "{:?}", checked.rounds);
+    assert!(examples.library.cases.len() > 1);
+    let again = propose_checked(&mut examples, &d, &p, 1, &mut ledger).unwrap();
+    assert!(
+        again.valid_first(),
+        "the learned cases apply to the same pack"
+    );
+    let r20 = ledger.counter(20).unwrap();
+    assert_eq!(r20.checked, r20.passed + r20.failed);
+    assert!(r20.failed >= 1);
+    assert!(ledger.counter(22).unwrap().checked > 0);
+}
+
+/// A random walk of applicable ground actions from the initial state.
+fn walk(task: &Task, seed: u64, len: usize) -> Vec<usize> {
+    let mut s = task.init.clone();
+    let mut out = Vec::new();
+    let mut acts = Vec::new();
+    let mut x = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+    for _ in 0..len {
+        task.applicable_actions(&s, &mut acts);
+        if acts.is_empty() {
+            break;
+        }
+        x = x
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        let a = acts[(x >> 33) as usize % acts.len()];
+        s = task.apply(&s, a);
+        out.push(a);
+    }
+    out
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    /// The grounded transition on bitsets and the checker's lifted one agree along random walks,
+    /// and every ground action the walk takes is one the checker accepts.
+    #[test]
+    fn grounded_and_lifted_transitions_agree(seed in 0u64..1000, screws in 1usize..5, len in 0usize..40) {
+        let d = domain();
+        let p = PackSpec::random(screws, seed, 0.4).generate(&d).unwrap();
+        let task = Task::ground(&d, &p).unwrap();
+        let actions = walk(&task, seed, len);
+        let mut state = task.init.clone();
+        let mut facts = p.init.clone();
+        for (k, &a) in actions.iter().enumerate() {
+            let step = task.step(a);
+            let ground = instantiate(&d, &p, &step, k, None).unwrap();
+            prop_assert!(ground.unmet(&facts).is_empty(), "{step} applicable grounded but not lifted");
+            state = task.apply(&state, a);
+            facts = ground.apply(&facts);
+            prop_assert_eq!(task.facts_of(&state), facts.clone());
+        }
+        let plan = Plan::new(actions.iter().map(|&a| task.step(a)).collect());
+        let v = validate(&d, &p, &plan);
+        prop_assert_eq!(v.steps_applied, plan.len());
+        prop_assert_eq!(v.valid, p.goal_holds(&facts));
+    }
+
+    /// Every boundary gets exactly one coordination segment, placed before its step, and no
+    /// step goes to a robot whose library lacks it.
+    #[test]
+    fn assignment_invariants(seed in 0u64..1000, screws in 1usize..6, drop_move_from_sau in any::<bool>()) {
+        let d = domain();
+        let p = PackSpec::random(screws, seed, 0.5).generate(&d).unwrap();
+        let (result, _) = unbolt_world::plan(&d, &p, &SearchConfig::gbfs()).unwrap();
+        let plan = result.plan.unwrap();
+        let mut competencies = Competencies::fig4();
+        if drop_move_from_sau {
+            competencies.robots[1].actions.remove("move");
+        }
+        let mut ledger = RuleLedger::new();
+        let a = assign(&d, &p, &p.init, &plan, &competencies, &Default::default(), &mut ledger).unwrap();
+        prop_assert_eq!(a.steps.len(), plan.len());
+        for s in &a.steps {
+            let lib = competencies.robots.iter().find(|r| r.robot == s.robot).unwrap();
+            prop_assert!(lib.actions.contains(&s.step.action), "{} on {}", s.step, s.robot);
+        }
+        let expected: Vec<usize> = (1..a.steps.len()).filter(|&k| a.steps[k].robot != a.steps[k - 1].robot).collect();
+        prop_assert_eq!(&a.boundaries, &expected);
+        let before: Vec<usize> = a.segments.iter().map(|c| c.before_step).collect();
+        prop_assert_eq!(&before, &expected);
+        let distinct: BTreeSet<usize> = before.iter().copied().collect();
+        prop_assert_eq!(distinct.len(), before.len());
+        for c in &a.segments {
+            prop_assert_eq!(&c.from, &a.steps[c.before_step - 1].robot);
+            prop_assert_eq!(&c.to, &a.steps[c.before_step].robot);
+        }
+        prop_assert_eq!(a.schedule().len(), plan.len() + a.segments.len());
+    }
+
+    /// A random sequence of steps is accepted by the checker exactly when replaying it on the
+    /// grounded task applies every step and ends in the goal.
+    #[test]
+    fn checker_agrees_with_grounded_replay(seed in 0u64..1000, picks in proptest::collection::vec(0usize..1000, 0..30)) {
+        let d = domain();
+        let p = PackSpec::random(2, seed, 0.5).generate(&d).unwrap();
+        let task = Task::ground(&d, &p).unwrap();
+        let all: Vec<Step> = (0..task.actions.len()).map(|a| task.step(a)).collect();
+        let plan = Plan::new(picks.iter().map(|&i| all[i % all.len()].clone()).collect());
+        let mut state = task.init.clone();
+        let mut ok = true;
+        for step in &plan.steps {
+            match task.action_id(step) {
+                Some(a) if task.applicable(&state, a) => state = task.apply(&state, a),
+                _ => { ok = false; break; }
+            }
+        }
+        let v = validate(&d, &p, &plan);
+        prop_assert_eq!(v.valid, ok && task.is_goal(&state));
+    }
+}
