@@ -37,7 +37,8 @@ enum Command {
     /// Plan: generate a pack problem (--pack ... --write-problem), or plan a problem and print
     /// the plan in IPC format (statistics as JSON on stderr or in --stats).
     Plan(cli::world::PlanArgs),
-    /// Check a plan against a domain and problem: exit 0 when valid, 1 with the reasons.
+    /// Check a plan against a domain and problem: exit 0 when valid, 1 with the reasons, 2 when
+    /// a file cannot be read or parsed.
     Check(cli::world::CheckArgs),
     /// Train a network from an experiment config.
     #[command(subcommand)]

@@ -151,6 +151,32 @@ fn invalid_plan_exits_1_with_reasons() {
 }
 
 #[test]
+fn unreadable_plan_exits_2_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let problem = dir.path().join("p.pddl");
+    assert!(
+        unbolt(&["plan", "--pack", "1", "--write-problem", path(&problem)])
+            .status
+            .success()
+    );
+    let plan = dir.path().join("broken.plan");
+    std::fs::write(&plan, "(move s1\n").unwrap();
+    let out = unbolt(&["check", "--problem", path(&problem), "--plan", path(&plan)]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = text(&out.stderr);
+    assert!(err.contains("broken.plan"), "{err}");
+    let missing = dir.path().join("missing.plan");
+    let out = unbolt(&[
+        "check",
+        "--problem",
+        path(&problem),
+        "--plan",
+        path(&missing),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
 fn eval_planning_writes_both_reports() {
     let dir = tempfile::tempdir().unwrap();
     let out = unbolt(&[

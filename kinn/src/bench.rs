@@ -414,23 +414,30 @@ pub fn run_fig8(
                 kcfg.model.orientation.name()
             ),
         ));
-        if scenario != Scenario::MauDc {
+        {
             let (outcomes, single, batched) = time_network(
                 &trained.model,
                 &targets,
                 cfg.single_queries,
                 Some(cfg.refine_steps),
             )?;
+            let how = if scenario == Scenario::MauDc {
+                "network base; where it fails, the nearest passing base on rings of 5–40 cm \
+                 around it (at most 144 closed-form checks), then verify"
+                    .to_string()
+            } else {
+                format!(
+                    "network output + at most {} Levenberg–Marquardt steps, then verify",
+                    cfg.refine_steps
+                )
+            };
             rows.push(row(
                 "KINN + refine",
                 scenario,
                 &outcomes,
                 (Some(single), Some(batched)),
                 train_s,
-                format!(
-                    "network output + at most {} Levenberg–Marquardt steps, then verify",
-                    cfg.refine_steps
-                ),
+                how,
             ));
         }
         if scenario == Scenario::SauWbc {

@@ -240,13 +240,6 @@ impl KinnConfig {
                     "the MAU scenarios need kind = \"pack\" (a floor region and a pack to keep out of)",
                 ));
             }
-            (TargetSpec::Pack(_), Scenario::SauWbc) => {
-                return Err(invalid(
-                    "targets.kind",
-                    "pack".into(),
-                    "the pack scene places a mobile base; the SAU uses kind = \"workspace\"",
-                ));
-            }
             (TargetSpec::Pack(scene), _) => {
                 scene.validate().map_err(|(key, found, expected)| {
                     invalid(&format!("targets.{key}"), found, &expected)
@@ -311,7 +304,7 @@ impl KinnConfig {
         Ok(())
     }
 
-    /// The pack scene of a MAU config.
+    /// The pack scene of the config, if its targets come from one.
     pub fn scene(&self) -> Option<&PackScene> {
         self.targets.scene()
     }

@@ -87,6 +87,40 @@ pub fn evaluate_wbc(
     }
 }
 
+/// Rings of the verified base search around a DC prediction: radii (metres), directions per
+/// ring, heading offsets (radians). At most 6 × 8 × 3 = 144 closed-form checks per query.
+const BASE_SEARCH_RADII_M: [f64; 6] = [0.05, 0.10, 0.15, 0.20, 0.30, 0.40];
+const BASE_SEARCH_DIRECTIONS: usize = 8;
+const BASE_SEARCH_HEADINGS_RAD: [f64; 3] = [0.0, 0.25, -0.25];
+
+/// DC's counterpart of the LM refinement: for a base that fails (no arm solution within limits,
+/// or the keep-out), the first base on rings around it, nearest ring first, that passes the
+/// closed-form IK, the floor region and the keep-out; `None` if none does.
+pub fn search_dc_base(
+    robot: &Robot,
+    scene: Option<&PackScene>,
+    target: &Pose,
+    base: [f64; 3],
+) -> Option<Outcome> {
+    for radius in BASE_SEARCH_RADII_M {
+        for k in 0..BASE_SEARCH_DIRECTIONS {
+            let angle = std::f64::consts::TAU * k as f64 / BASE_SEARCH_DIRECTIONS as f64;
+            for dpsi in BASE_SEARCH_HEADINGS_RAD {
+                let candidate = [
+                    base[0] + radius * angle.cos(),
+                    base[1] + radius * angle.sin(),
+                    base[2] + dpsi,
+                ];
+                let o = evaluate_dc_base(robot, scene, target, candidate);
+                if o.success(Tolerance::EXACT) {
+                    return Some(o);
+                }
+            }
+        }
+    }
+    None
+}
+
 /// Judges a DC base pose: success needs the closed-form IK from it (a branch within limits),
 /// the floor region and the keep-out. The configuration is the base plus the first branch.
 pub fn evaluate_dc_base(
@@ -214,5 +248,42 @@ mod tests {
         assert!((a.success_coarse - 2.0 / 3.0).abs() < 1e-12);
         assert!((a.success_fine - 1.0 / 3.0).abs() < 1e-12);
         assert_eq!(a.position_p99_m, None);
+    }
+
+    #[test]
+    fn base_search_repairs_a_base_in_the_keep_out() {
+        use crate::scene::{TargetSpec, sample_targets};
+        let scene = PackScene::default();
+        let robot = scene.robot();
+        let targets = sample_targets(&robot, &TargetSpec::Pack(scene.clone()), 20, 11).unwrap();
+        let mut repaired = 0;
+        for t in &targets {
+            let witness = [t.witness[6], t.witness[7], t.witness[8]];
+            assert!(
+                evaluate_dc_base(&robot, Some(&scene), &t.pose, witness).success(Tolerance::EXACT)
+            );
+            // The witness moved 15 cm towards the target and turned: often into the target's
+            // clearance or off every arm branch (skipped where it still passes).
+            let p = t.pose.translation.vector;
+            let (dx, dy) = (p.x - witness[0], p.y - witness[1]);
+            let d = dx.hypot(dy);
+            let bad = [
+                witness[0] + dx / d * 0.15,
+                witness[1] + dy / d * 0.15,
+                witness[2] + 0.3,
+            ];
+            if evaluate_dc_base(&robot, Some(&scene), &t.pose, bad).success(Tolerance::EXACT) {
+                continue;
+            }
+            if let Some(o) = search_dc_base(&robot, Some(&scene), &t.pose, bad) {
+                // Whatever the search returns is verified: arm in limits, keep-out clear.
+                assert!(o.success(Tolerance::EXACT) && o.clear && o.within_limits);
+                let (pe, oe) =
+                    unbolt_kinematics::pose_error(&robot.fk(&o.config).unwrap(), &t.pose);
+                assert!(pe < 1e-6 && oe < 1e-6);
+                repaired += 1;
+            }
+        }
+        assert!(repaired > 0, "the search repaired none of the broken bases");
     }
 }

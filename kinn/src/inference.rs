@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use unbolt_kinematics::{DlsOptions, Pose, Robot, Tolerance};
 
 use crate::error::{Error, Result};
-use crate::eval::{Outcome, evaluate_dc_base, evaluate_wbc};
+use crate::eval::{Outcome, evaluate_dc_base, evaluate_wbc, search_dc_base};
 use crate::export::{ModelCard, WEIGHTS_FILE, read_card, weights_from_safetensors};
 use crate::features::{Encoder, Head};
 use crate::frame::{FrameShift, TargetFrame};
@@ -202,7 +202,14 @@ impl KinnModel {
         match self.scenario {
             Scenario::MauDc => {
                 let base = [prediction[0], prediction[1], prediction[2]];
-                let outcome = evaluate_dc_base(&self.robot, self.scene.as_ref(), target, base);
+                let mut outcome = evaluate_dc_base(&self.robot, self.scene.as_ref(), target, base);
+                if refine.is_some()
+                    && !outcome.success(Tolerance::EXACT)
+                    && let Some(found) =
+                        search_dc_base(&self.robot, self.scene.as_ref(), target, base)
+                {
+                    outcome = found;
+                }
                 Solution {
                     network: prediction,
                     outcome,

@@ -87,8 +87,10 @@ impl std::str::FromStr for Scenario {
     }
 }
 
-/// The MAU's work cell: a battery pack on the floor, the region its screws (the targets) lie in,
-/// the floor region the base may use and the clearances it keeps.
+/// A work cell: a battery pack on the floor, the region its screws (the targets) lie in, and for
+/// the MAU the floor region the base may use and the clearances it keeps. The SAU stands at the
+/// world origin beside the pack; for it only the pack, the target box and the tool cone count,
+/// and a target is kept when the closed-form IK reaches it within the joint limits.
 ///
 /// Targets are drawn uniformly in the box `target_min_m..target_max_m` with the tool axis within
 /// `tool_cone_deg` of straight down and any rotation about the tool axis, and kept only when a
@@ -242,13 +244,19 @@ impl PackScene {
         Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), rotation)
     }
 
-    /// A witness configuration reaching `target` from a random clear base, if one is found.
+    /// A witness configuration reaching `target`, if one is found: for the MAU from a random
+    /// clear base, for the fixed SAU a random in-limit closed-form branch.
     fn witness<R: rand::Rng + ?Sized>(
         &self,
         robot: &Robot,
         target: &Pose,
         rng: &mut R,
     ) -> Option<Vec<f64>> {
+        if robot.base().is_none() {
+            let branches = robot.ik_analytic(target).ok()?;
+            let slice = branches.as_slice();
+            return (!slice.is_empty()).then(|| slice[rng.random_range(0..slice.len())].to_vec());
+        }
         let t = target.translation.vector;
         for _ in 0..self.witness_tries {
             let distance = rng.random_range(self.witness_distance_m[0]..self.witness_distance_m[1]);
@@ -295,7 +303,7 @@ pub enum TargetSpec {
     /// orientation it can reach.
     #[default]
     Workspace,
-    /// The MAU pack scene.
+    /// A pack scene: targets on a battery pack, tool pointing down within a cone.
     Pack(PackScene),
 }
 
@@ -536,5 +544,35 @@ mod tests {
         assert_eq!(targets, again);
         let other = sample_targets(&robot, &spec, 300, 4).unwrap();
         assert_ne!(targets[0].pose, other[0].pose);
+    }
+
+    #[test]
+    fn sau_pack_targets_are_reachable_in_limits_and_inside_the_box() {
+        // The SAU at the origin, a pack in front of it (the experiments/kinn/sau-wbc.toml cell).
+        let scene = PackScene {
+            pack_center_m: [0.75, 0.0],
+            pack_size_m: [0.6, 0.8],
+            target_min_m: [0.45, -0.4, 0.3],
+            target_max_m: [1.05, 0.4, 0.7],
+            ..PackScene::default()
+        };
+        let spec = TargetSpec::Pack(scene.clone());
+        let robot = spec.robot(Scenario::SauWbc);
+        assert_eq!(robot.dof(), 6);
+        let targets = sample_targets(&robot, &spec, 300, 5).unwrap();
+        assert_eq!(targets.len(), 300);
+        let cone = scene.tool_cone_deg.to_radians();
+        for t in &targets {
+            robot.check_limits(&t.witness).unwrap();
+            let (dp, dr) = unbolt_kinematics::pose_error(&robot.fk_unchecked(&t.witness), &t.pose);
+            assert!(dp < 1e-12 && dr < 1e-12);
+            let p = t.pose.translation.vector;
+            for i in 0..3 {
+                assert!(
+                    p[i] >= scene.target_min_m[i] - 1e-9 && p[i] <= scene.target_max_m[i] + 1e-9
+                );
+            }
+            assert!((t.pose.rotation * Vector3::z()).angle(&-Vector3::z()) <= cone + 1e-9);
+        }
     }
 }

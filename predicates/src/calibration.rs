@@ -18,6 +18,14 @@ pub enum ThresholdRule {
         /// Required precision in (0, 1].
         precision: f64,
     },
+    /// The smallest τ that calls at most `rate` of the validation negatives positive: for
+    /// safety predicates whose positives dominate (most screws are clear, most seated sleeves
+    /// clamp), where a precision target is met by calling everything positive. The max-F1 τ
+    /// if the split has no negative.
+    MaxFalsePositiveRate {
+        /// Largest admissible false-positive rate in [0, 1).
+        rate: f64,
+    },
     /// A fixed τ (geometric tests and inventory look-ups, whose φ is a probability by
     /// construction).
     Fixed {
@@ -32,6 +40,7 @@ impl ThresholdRule {
         match self {
             ThresholdRule::MaxF1 => "max_f1".into(),
             ThresholdRule::MinPrecision { precision } => format!("min_precision {precision}"),
+            ThresholdRule::MaxFalsePositiveRate { rate } => format!("max_fpr {rate}"),
             ThresholdRule::Fixed { tau } => format!("fixed {tau}"),
         }
     }
@@ -192,6 +201,21 @@ pub fn choose_threshold(scores: &[f64], labels: &[bool], rule: ThresholdRule) ->
                 c.tp > 0 && c.precision() >= precision
             })
             .unwrap_or_else(best_f1),
+        ThresholdRule::MaxFalsePositiveRate { rate } => {
+            if labels.iter().all(|&l| l) {
+                best_f1()
+            } else {
+                // Candidates ascend, so the first admissible τ keeps the most positives.
+                candidates
+                    .iter()
+                    .copied()
+                    .find(|&t| {
+                        let c = Confusion::at(scores, labels, t);
+                        c.fp as f64 <= rate * (c.fp + c.tn) as f64
+                    })
+                    .unwrap_or(1.0)
+            }
+        }
         ThresholdRule::Fixed { tau } => tau,
     }
     .clamp(0.0, 1.0))
@@ -281,5 +305,23 @@ mod tests {
         assert!(calibration(&[], &[], 10).is_err());
         assert!(calibration(&[f64::NAN], &[true], 10).is_err());
         assert!(choose_threshold(&[0.5, 0.2], &[true], ThresholdRule::MaxF1).is_err());
+    }
+
+    #[test]
+    fn max_false_positive_rate_is_not_met_by_calling_everything_positive() {
+        // 19 positives scored 0.3..0.9 and one negative scored 0.6: precision 0.95 holds at
+        // τ = 0, but a 0 % false-positive rate needs τ above the negative's score.
+        let mut s: Vec<f64> = (0..19).map(|i| 0.3 + 0.6 * f64::from(i) / 18.0).collect();
+        let mut l = vec![true; 19];
+        s.push(0.61);
+        l.push(false);
+        let precision =
+            choose_threshold(&s, &l, ThresholdRule::MinPrecision { precision: 0.95 }).unwrap();
+        assert!(precision < 0.3);
+        let tau =
+            choose_threshold(&s, &l, ThresholdRule::MaxFalsePositiveRate { rate: 0.0 }).unwrap();
+        let c = Confusion::at(&s, &l, tau);
+        assert_eq!(c.fp, 0);
+        assert!(tau > 0.61 && c.tp == 9, "{tau} {c:?}");
     }
 }

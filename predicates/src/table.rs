@@ -145,14 +145,14 @@ pub const PREDICATES: &[PredicateSpec] = &[
         name: "target_clear",
         source: PredicateSource::VisionHead,
         phi: "1 − sigmoid of the obstacle head (no obstacle in the sleeve's path)",
-        threshold: ThresholdRule::MinPrecision { precision: 0.95 },
+        threshold: ThresholdRule::MaxFalsePositiveRate { rate: 0.05 },
         rules: &[12],
     },
     PredicateSpec {
         name: "clamped",
         source: PredicateSource::ForceHead,
         phi: "sigmoid of the clamped head: the sleeve seated on the head",
-        threshold: ThresholdRule::MinPrecision { precision: 0.95 },
+        threshold: ThresholdRule::MaxFalsePositiveRate { rate: 0.05 },
         rules: &[14],
     },
     PredicateSpec {

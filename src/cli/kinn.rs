@@ -53,7 +53,9 @@ pub struct SolveArgs {
     /// Output CSV: every input row, in order, with status, configuration and errors.
     #[arg(long)]
     output: PathBuf,
-    /// Levenberg–Marquardt refinement steps after the network (whole-body scenarios).
+    /// Levenberg–Marquardt refinement steps after the network (whole-body scenarios); for
+    /// decoupled control any value > 0 turns on the verified base search around a failing
+    /// prediction.
     #[arg(long, default_value_t = 0)]
     refine: usize,
     /// Position tolerance of the status column, millimetres.
@@ -393,8 +395,9 @@ pub fn solve_cmd(args: &SolveArgs) -> Result<ExitCode> {
     let (model, card) = KinnModel::load(&dir, &Device::flex())
         .with_context(|| format!("loading the model in {}", dir.display()))?;
     if args.refine > 0 && card.scenario == Scenario::MauDc {
-        tracing::warn!(
-            "--refine has no effect for decoupled control: the arm is solved in closed form"
+        tracing::info!(
+            "decoupled control: --refine searches bases around a failing prediction (the arm is \
+             solved in closed form)"
         );
     }
     let tolerance = Tolerance {

@@ -163,6 +163,15 @@ pub fn plan(args: &PlanArgs) -> Result<ExitCode> {
     if let Some(p) = &result.plan {
         let verdict = validate(&domain, &problem, p);
         stats["checker_valid"] = json!(verdict.valid);
+        if !verdict.valid {
+            // Rule 20: nothing the checker rejects leaves the planner.
+            eprintln!("{}", serde_json::to_string_pretty(&stats)?);
+            eprintln!("the search returned a plan that the checker rejects:");
+            for reason in &verdict.reasons {
+                eprintln!("  {reason}");
+            }
+            return Ok(ExitCode::FAILURE);
+        }
         if args.assign {
             let mut ledger = RuleLedger::new();
             let assignment = assign(
@@ -203,11 +212,22 @@ pub fn plan(args: &PlanArgs) -> Result<ExitCode> {
     }
 }
 
-/// `unbolt check`: exit 0 for a valid plan, 1 with the reasons otherwise.
+/// `unbolt check`: exit 0 for a valid plan, 1 with the reasons otherwise, 2 when a file cannot
+/// be read or parsed (so that scripts can tell a bad plan from a bad input).
 pub fn check(args: &CheckArgs) -> Result<ExitCode> {
-    let domain = load_domain(args.domain.as_deref())?;
-    let problem = Problem::from_file(&args.problem, &domain)?;
-    let plan = Plan::from_file(&args.plan)?;
+    let inputs = (|| -> Result<_> {
+        let domain = load_domain(args.domain.as_deref())?;
+        let problem = Problem::from_file(&args.problem, &domain)?;
+        let plan = Plan::from_file(&args.plan)?;
+        Ok((domain, problem, plan))
+    })();
+    let (domain, problem, plan) = match inputs {
+        Ok(inputs) => inputs,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            return Ok(ExitCode::from(2));
+        }
+    };
     let verdict = validate(&domain, &problem, &plan);
     if args.json {
         println!("{}", serde_json::to_string_pretty(&verdict)?);

@@ -379,11 +379,20 @@ pub fn assign_after(
                     step: Step::new(aim, &[t]),
                 });
             }
-            let shares = actions
-                .iter()
-                .any(|a| matches!(a, CoordinationAction::SharePose { .. }));
-            ledger.hit(18, true);
+            // Rule 18 at planning time: the segment retreats the robot that hands over by at
+            // least δ (the distance itself is checked on live poses by `check_separation`).
+            let retreats = actions.iter().any(|a| {
+                matches!(a, CoordinationAction::Retreat { robot, clearance_m }
+                    if *robot == from && *clearance_m >= config.safety_distance_m)
+            });
+            ledger.hit(18, retreats);
             if non_detachable {
+                // Rule 19: the pose of the screw being handed over is shared with the robot
+                // that takes it.
+                let shares = actions.iter().any(|a| {
+                    matches!(a, CoordinationAction::SharePose { to, target: shared, .. }
+                        if *to == robot.robot && Some(shared) == target.as_ref())
+                });
                 ledger.hit(19, shares);
             }
             segments.push(CoordinationSegment {
