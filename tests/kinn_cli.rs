@@ -119,6 +119,30 @@ fn train_then_solve_with_and_without_refinement() {
             }
         }
     }
+
+    // A card whose head reads past the network's outputs is refused, naming the card.
+    let card_path = dir.join("card.json");
+    let mut card: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&card_path).unwrap()).unwrap();
+    card["output"]["entries"][0]["columns"] = serde_json::json!([0, 999]);
+    std::fs::write(&card_path, serde_json::to_string(&card).unwrap()).unwrap();
+    let out = unbolt(&[
+        "kinn",
+        "solve",
+        "--model",
+        path(dir),
+        "--input",
+        path(&input),
+        "--output",
+        path(&tmp.path().join("refused.csv")),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("card.json") && err.contains("columns"),
+        "{err}"
+    );
+    assert!(!tmp.path().join("refused.csv").exists());
 }
 
 #[test]

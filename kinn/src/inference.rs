@@ -10,7 +10,7 @@ use unbolt_kinematics::{DlsOptions, Pose, Robot, Tolerance};
 use crate::error::{Error, Result};
 use crate::eval::{Outcome, evaluate_dc_base, evaluate_wbc, search_dc_base};
 use crate::export::{ModelCard, WEIGHTS_FILE, read_card, weights_from_safetensors};
-use crate::features::{Encoder, Head};
+use crate::features::{Encoder, Head, HeadKind};
 use crate::frame::{FrameShift, TargetFrame};
 use crate::model::{Mlp, MlpSpec, read_f32};
 use crate::scene::{PackScene, Scenario};
@@ -83,7 +83,10 @@ impl KinnModel {
             wrist_centre: card.input.wrist_centre,
             normalisation: card.input.normalisation.clone(),
         };
-        if encoder.width() != spec.inputs || encoder.normalisation.offset.len() != spec.inputs {
+        if encoder.width() != spec.inputs
+            || encoder.normalisation.offset.len() != spec.inputs
+            || encoder.normalisation.scale.len() != spec.inputs
+        {
             return Err(Error::Model {
                 path: dir.join(crate::export::CARD_FILE),
                 reason: format!(
@@ -94,6 +97,12 @@ impl KinnModel {
                 ),
             });
         }
+        check_head(&card.output.head, &spec, &robot, card.scenario).map_err(|reason| {
+            Error::Model {
+                path: dir.join(crate::export::CARD_FILE),
+                reason,
+            }
+        })?;
         let model = Self {
             scenario: card.scenario,
             robot,
@@ -228,6 +237,45 @@ impl KinnModel {
             }
         }
     }
+}
+
+/// Checks a card's output head against the network and the robot, so that decoding can never
+/// read past the network's outputs.
+fn check_head(
+    head: &Head,
+    spec: &MlpSpec,
+    robot: &Robot,
+    scenario: Scenario,
+) -> std::result::Result<(), String> {
+    if head.outputs != spec.outputs {
+        return Err(format!(
+            "the output head reads {} outputs, the network has {}",
+            head.outputs, spec.outputs
+        ));
+    }
+    let expected = match scenario {
+        Scenario::MauDc => 3,
+        _ => robot.dof(),
+    };
+    if head.entries.len() != expected {
+        return Err(format!(
+            "the output head has {} entries, the {scenario} scenario needs {expected}",
+            head.entries.len()
+        ));
+    }
+    for e in &head.entries {
+        let needed = match e.kind {
+            HeadKind::SinCos => 2,
+            HeadKind::ScaledTanh { .. } | HeadKind::Linear { .. } => 1,
+        };
+        if e.columns.len() != needed || e.columns.iter().any(|&c| c >= spec.outputs) {
+            return Err(format!(
+                "head entry {} reads columns {:?}: needs {needed} below {}",
+                e.name, e.columns, spec.outputs
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The answer for one pose.

@@ -5,8 +5,8 @@ use std::path::Path;
 
 use unbolt_datasets::{Distribution, GenKinds, GenSpec, write_dataset};
 use unbolt_predicates::{
-    Architecture, DataConfig, ExperimentConfig, ForceConfig, LoopOptions, ModelCard, VisionConfig,
-    WEIGHTS_FILE, train_force, train_vision,
+    Architecture, DataConfig, ExperimentConfig, ForceBatcher, ForceConfig, LoopOptions, ModelCard,
+    VisionConfig, WEIGHTS_FILE, train_force, train_vision,
 };
 
 fn dataset(dir: &Path, kinds: GenKinds, samples: u64) {
@@ -188,4 +188,34 @@ fn force_training_is_seeded_and_resumable() {
     cfg_c.train.epochs = 1;
     let c = train_force(&cfg_c, &tmp.path().join("run-c"), &LoopOptions::default()).unwrap();
     assert!(c.model_dir.unwrap().ends_with("force/v2"));
+}
+
+#[test]
+fn burn_data_loaders_read_the_dataset_files() {
+    use burn::data::dataloader::DataLoaderBuilder;
+    use burn::tensor::Device;
+    use unbolt_datasets::{ForceSample, SampleSet};
+    use unbolt_predicates::{BurnDataset, ForceNormalisation};
+
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    dataset(&data, GenKinds::Force, 20);
+    let set = SampleSet::<ForceSample>::open(&data).unwrap();
+    let refs: Vec<&ForceSample> = set.iter().collect();
+    let norm = ForceNormalisation::measure(&refs, 3, 5).unwrap();
+    let steps = norm.steps();
+    let loader = DataLoaderBuilder::new(ForceBatcher { norm })
+        .batch_size(8)
+        .set_device(Device::flex())
+        .build(BurnDataset(set.clone()));
+    let mut seen = 0;
+    for batch in loader.iter() {
+        // The loader's own error (a dataset row it could not read), then the batcher's.
+        let batch = batch.unwrap().unwrap();
+        let [b, t, c] = batch.wrench.dims();
+        assert_eq!((t, c), (steps, 6));
+        seen += b;
+    }
+    // Every row of the Parquet files, once.
+    assert_eq!(seen, set.len());
 }

@@ -10,7 +10,7 @@ use clap::{Args, Subcommand};
 use indicatif::{MultiProgress, ProgressBar};
 use serde_json::json;
 use unbolt_datasets::{ModelStore, RunDir, RunState};
-use unbolt_kinematics::{Pose, Tolerance, pose_from_xyz_rpy, xyz_rpy};
+use unbolt_kinematics::{Pose, Tolerance, xyz_rpy};
 use unbolt_kinn::{
     Accuracy, BenchObserver, Device, EpochRecord, Fig8Config, Fig8Report, KinnConfig, KinnModel,
     Scenario, TrainObserver, TrainOutcome, model_card, publish, refine_options, run_fig8,
@@ -212,65 +212,6 @@ fn resolve_model_dir(path: &Path) -> Result<PathBuf> {
 }
 
 /// One input row: its line and the pose, or why it could not be read.
-type PoseRow = (u64, Result<Pose, String>);
-
-/// Reads target poses; a malformed row is kept with its reason, never dropped.
-fn read_pose_rows(path: &Path) -> Result<Vec<PoseRow>> {
-    const COLUMNS: [&str; 6] = ["x", "y", "z", "roll", "pitch", "yaw"];
-    let mut reader = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .flexible(true)
-        .from_path(path)
-        .with_context(|| format!("{}: cannot open", path.display()))?;
-    let headers = reader
-        .headers()
-        .with_context(|| format!("{}: cannot read the header", path.display()))?
-        .clone();
-    let index: Vec<usize> = COLUMNS
-        .iter()
-        .map(|c| {
-            headers.iter().position(|h| h == *c).with_context(|| {
-                format!(
-                    "{}: header lacks column {c:?} (expected x,y,z,roll,pitch,yaw; found {})",
-                    path.display(),
-                    headers.iter().collect::<Vec<_>>().join(",")
-                )
-            })
-        })
-        .collect::<Result<_>>()?;
-    let mut rows = Vec::new();
-    for (k, record) in reader.records().enumerate() {
-        // Line of the row: the header is line 1.
-        let fallback = k as u64 + 2;
-        let record = match record {
-            Ok(r) => r,
-            Err(e) => {
-                let line = e.position().map_or(fallback, |p| p.line());
-                rows.push((line, Err(format!("malformed CSV: {e}"))));
-                continue;
-            }
-        };
-        let line = record.position().map_or(fallback, |p| p.line());
-        let parsed: Result<Vec<f64>, String> = index
-            .iter()
-            .zip(COLUMNS)
-            .map(|(&i, name)| {
-                let field = record.get(i).unwrap_or("");
-                match field.parse::<f64>() {
-                    Ok(v) if v.is_finite() => Ok(v),
-                    Ok(v) => Err(format!("column {name}: {v} is not finite")),
-                    Err(_) => Err(format!("column {name}: {field:?} is not a number")),
-                }
-            })
-            .collect();
-        rows.push((
-            line,
-            parsed.map(|v| pose_from_xyz_rpy([v[0], v[1], v[2], v[3], v[4], v[5]])),
-        ));
-    }
-    Ok(rows)
-}
-
 /// Counts of a solve run.
 struct SolveCounts {
     ok: usize,
@@ -286,7 +227,7 @@ fn solve_file(
     refine: usize,
     tolerance: Tolerance,
 ) -> Result<SolveCounts> {
-    let rows = read_pose_rows(input)?;
+    let rows = super::kinematics::read_pose_rows(input)?;
     let poses: Vec<Pose> = rows
         .iter()
         .filter_map(|(_, p)| p.as_ref().ok().copied())

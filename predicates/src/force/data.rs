@@ -199,6 +199,22 @@ pub struct ForceBatcher {
     pub norm: ForceNormalisation,
 }
 
+/// burn's data loaders (`DataLoaderBuilder::new(batcher).build(BurnDataset(set))`): burn's
+/// `Batcher` cannot fail, so each batch carries the error of [`ForceBatcher::try_batch`] instead,
+/// as text naming the sample.
+impl burn::data::dataloader::batcher::Batcher<ForceSample, std::result::Result<ForceBatch, String>>
+    for ForceBatcher
+{
+    fn batch(
+        &self,
+        items: Vec<ForceSample>,
+        device: &Device,
+    ) -> std::result::Result<ForceBatch, String> {
+        let refs: Vec<&ForceSample> = items.iter().collect();
+        self.try_batch(&refs, device).map_err(|e| e.to_string())
+    }
+}
+
 impl ForceBatcher {
     /// Batches borrowed samples (checked).
     pub fn try_batch(&self, items: &[&ForceSample], device: &Device) -> Result<ForceBatch> {

@@ -260,6 +260,23 @@ pub struct VisionBatcher {
     pub norm: VisionNormalisation,
 }
 
+/// burn's data loaders (`DataLoaderBuilder::new(batcher).build(BurnDataset(set))`): burn's
+/// `Batcher` cannot fail, so each batch carries the error of [`VisionBatcher::try_batch`] instead,
+/// as text naming the sample.
+impl
+    burn::data::dataloader::batcher::Batcher<VisionSample, std::result::Result<VisionBatch, String>>
+    for VisionBatcher
+{
+    fn batch(
+        &self,
+        items: Vec<VisionSample>,
+        device: &Device,
+    ) -> std::result::Result<VisionBatch, String> {
+        let refs: Vec<&VisionSample> = items.iter().collect();
+        self.try_batch(&refs, device).map_err(|e| e.to_string())
+    }
+}
+
 impl VisionBatcher {
     /// Batches borrowed samples (checked: wrong image sizes are errors).
     pub fn try_batch(&self, items: &[&VisionSample], device: &Device) -> Result<VisionBatch> {
