@@ -63,6 +63,9 @@ enum Command {
     /// Run disassembly episodes in a simulated cell through the world model's monitor, each
     /// logged to MCAP (readable by Foxglove and the `mcap` packages).
     Run(commands::run::RunArgs),
+    /// Relabel logged episodes by backward correction into a training pool (Parquet in the
+    /// dataset format, with per-row provenance); episodes already in the pool add nothing.
+    Relabel(commands::relabel::RelabelArgs),
 }
 
 /// The code this binary was built from, for every artefact it writes.
@@ -100,6 +103,7 @@ fn main() -> ExitCode {
         Command::Kinn(cmd) => commands::kinn::run(&cmd),
         Command::Report(args) => commands::report::run(&args),
         Command::Run(args) => commands::run::run(&args),
+        Command::Relabel(args) => commands::relabel::run(&args),
     };
     match result {
         Ok(code) => code,

@@ -8,6 +8,7 @@
 mod error;
 mod fig8;
 mod format;
+mod fusion;
 mod index;
 mod paper;
 mod perception;
@@ -19,6 +20,7 @@ mod throughput;
 pub use error::{Error, Result};
 pub use fig8::fig8_markdown;
 pub use format::{DEG, opt, pct};
+pub use fusion::{FusionRow, fusion_markdown, wilson_95};
 pub use index::{Artefact, Index, ReportOptions, build_index, write_index};
 pub use paper::{PAPER, PaperNumber, paper, paper_value};
 pub use perception::{Latency, sweep_markdown};

@@ -9,6 +9,17 @@ pub enum Error {
     /// The card could not be read or does not describe this network.
     #[error(transparent)]
     Card(#[from] unbolt_cards::Error),
+    /// A model whose card lacks what the runtime needs (a head, an input size).
+    #[error("{}: {reason}", path.display())]
+    Model {
+        /// The model directory.
+        path: PathBuf,
+        /// What is missing.
+        reason: String,
+    },
+    /// The simulated cell could not render or simulate a scene.
+    #[error(transparent)]
+    Sim(#[from] unbolt_sim::Error),
     /// The weights do not fit the card's architecture (a tensor missing or of another shape).
     #[error("{path}: the weights do not fit the card: {source}")]
     Weights {

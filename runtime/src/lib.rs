@@ -14,10 +14,12 @@ pub mod episode;
 mod error;
 mod force;
 mod kinn;
+mod perception;
 mod vision;
 mod weights;
 
 pub use error::{Error, Result};
 pub use force::ForceNet;
 pub use kinn::KinnNet;
+pub use perception::{ForceReading, ModelRef, Perception, PoseEstimate, VisionReading};
 pub use vision::VisionNet;

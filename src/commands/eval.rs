@@ -27,6 +27,10 @@ pub enum EvalCommand {
     /// vision and force networks, per-predicate precision/recall on lab and line;
     /// reports/c5.{md,json} and reports/c6.{md,json}.
     Predicates(EvalPredicatesArgs),
+    /// Fusion (Table C.4): the `line` scenario three times on the same seeds, with vision
+    /// only, force only and both fused moving the tool before an insertion; task success at
+    /// iteration 0 beside the paper's; reports/fusion.{md,json}.
+    Fusion(EvalFusionArgs),
 }
 
 /// Runs one report.
@@ -34,6 +38,7 @@ pub fn run(cmd: &EvalCommand) -> Result<ExitCode> {
     match cmd {
         EvalCommand::Planning(args) => eval_planning(args),
         EvalCommand::Predicates(args) => eval_predicates(args),
+        EvalCommand::Fusion(args) => eval_fusion(args),
     }
 }
 
@@ -246,4 +251,104 @@ fn vision_latency(result: &SweepResult) -> Result<Latency> {
         p90_ms: times[images * 9 / 10],
         images,
     })
+}
+
+/// Arguments of `unbolt eval fusion`.
+#[derive(Debug, Args)]
+pub struct EvalFusionArgs {
+    /// Model store with the current `vision` and `force` models.
+    #[arg(long, default_value = "models")]
+    models: PathBuf,
+    /// Episodes per row (single-screw packs, the §5.3 protocol).
+    #[arg(long, default_value_t = 100)]
+    episodes: usize,
+    /// Seed of every pack, scene and trace (the same for the three rows).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Scene distribution: `line` (the paper's iteration 0 on the line) or `lab`.
+    #[arg(long, default_value = "line")]
+    distribution: String,
+    /// Where the episodes of each row are logged (`<work>/<mode>/`).
+    #[arg(long, default_value = "runs/fusion")]
+    work: PathBuf,
+    /// Directory for fusion.md / fusion.json.
+    #[arg(long, default_value = "reports")]
+    out: PathBuf,
+}
+
+/// `unbolt eval fusion`.
+fn eval_fusion(args: &EvalFusionArgs) -> Result<ExitCode> {
+    use unbolt_runtime::episode::{Fusion, LineRun, run_line};
+    let distribution: unbolt_datasets::Distribution = args
+        .distribution
+        .parse()
+        .map_err(|e| anyhow::anyhow!("--distribution: {e}"))?;
+    let mut rows = Vec::new();
+    let mut runs = Vec::new();
+    for (mode, fusion) in [
+        ("vision", Fusion::Vision),
+        ("force", Fusion::Force),
+        ("fused", Fusion::Fused),
+    ] {
+        let mut settings = LineRun {
+            episodes: args.episodes,
+            seed: args.seed,
+            models: args.models.clone(),
+            ..LineRun::default()
+        };
+        settings.cell.fusion = fusion;
+        settings.cell.distribution = distribution;
+        let out = args.work.join(mode);
+        let bar = crate::progress::bar(args.episodes as u64, mode);
+        let summary = run_line(&settings, &out, &mut |done, _| {
+            bar.set_position(done as u64)
+        })
+        .with_context(|| format!("running the {mode} row into {}", out.display()))?;
+        bar.finish_and_clear();
+        let counts: Vec<_> = summary
+            .episodes
+            .iter()
+            .filter_map(|e| e.perception)
+            .collect();
+        rows.push(unbolt_eval::FusionRow {
+            mode: mode.to_string(),
+            episodes: summary.episodes.len(),
+            successes: summary.episodes.iter().filter(|e| e.success).count(),
+            mean_replans: summary.mean_replans,
+            insertions: counts.iter().map(|c| c.insertions).sum(),
+            missed_insertions: counts.iter().map(|c| c.missed_insertions).sum(),
+        });
+        runs.push(serde_json::json!({
+            "mode": mode,
+            "run": out.display().to_string(),
+            "settings": summary.settings,
+        }));
+    }
+    let models = runs
+        .first()
+        .map(|r| r["settings"]["models"].clone())
+        .unwrap_or_default();
+    let how = format!(
+        "Measured by `unbolt eval fusion --models {} --episodes {} --seed {} --distribution {}`: \
+         {} single-screw episodes per row in the perceiving cell (`unbolt run --scenario line`), \
+         the same packs, scenes and traces in each row; `{}` scenes; the vision model {} and the \
+         force model {} (family/version, weights SHA-256 in the JSON). A head is captured when \
+         the sleeve's offset is within 1.5 mm and 2°; a missed insertion is replanned (at most \
+         10 replans). Vision only: force exploration is off. Force only: the frames are read but \
+         do not move the tool. The paper measured real tasks on the line; these are simulated.",
+        args.models.display(),
+        args.episodes,
+        args.seed,
+        args.distribution,
+        args.episodes,
+        args.distribution,
+        models["vision"]["version"].as_str().unwrap_or("?"),
+        models["force"]["version"].as_str().unwrap_or("?"),
+    );
+    let md = unbolt_eval::fusion_markdown(&rows, &how);
+    let json = serde_json::json!({"rows": rows, "runs": runs, "how": how});
+    let (md_path, _) = unbolt_eval::write_report(&args.out, "fusion", &md, json)?;
+    println!("{md}");
+    println!("wrote {}", md_path.display());
+    Ok(ExitCode::SUCCESS)
 }

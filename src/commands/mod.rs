@@ -11,6 +11,7 @@ pub mod kinn;
 pub mod plan;
 pub mod pose_csv;
 pub mod predict;
+pub mod relabel;
 pub mod report;
 pub mod run;
 pub mod train;

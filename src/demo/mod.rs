@@ -4,6 +4,7 @@
 mod episodes;
 mod kinematics;
 mod kinn;
+mod line;
 mod perception;
 mod planning;
 
@@ -47,6 +48,7 @@ const STAGES: &[Stage] = &[
     ("perception", perception::stage),
     ("kinn", kinn::stage),
     ("episodes", episodes::stage),
+    ("line", line::stage),
 ];
 
 /// `unbolt demo`.

@@ -21,7 +21,14 @@ fn demo(out: &Path, work: &Path, seed: u64) -> Value {
         String::from_utf8_lossy(&status.stderr)
     );
     let md = std::fs::read_to_string(out.join("demo.md")).expect("demo.md");
-    for stage in ["kinematics", "planning", "perception", "kinn", "episodes"] {
+    for stage in [
+        "kinematics",
+        "planning",
+        "perception",
+        "kinn",
+        "episodes",
+        "line",
+    ] {
         assert!(md.contains(&format!("## {stage} (")), "{md}");
     }
     serde_json::from_str(&std::fs::read_to_string(out.join("demo.json")).expect("demo.json"))
@@ -97,5 +104,12 @@ fn demo_runs_every_stage_and_repeats_with_its_seed() {
     assert!(episodes(&first)["messages_read_back"].as_u64().unwrap_or(0) > 0);
     for key in ["success_pct", "mean_primitives", "log_bytes"] {
         assert_eq!(episodes(&first)[key], episodes(&second)[key], "{key}");
+    }
+    // The perceiving cell read frames with the perception stage's models, and the same seed
+    // and models give the same episodes and the same relabelled rows.
+    let line = |r: &Value| stage(r, "line").clone();
+    assert!(line(&first)["perception"]["frames"].as_u64().unwrap_or(0) > 0);
+    for key in ["success_pct", "log_bytes", "relabel"] {
+        assert_eq!(line(&first)[key], line(&second)[key], "{key}");
     }
 }

@@ -251,6 +251,17 @@ impl ContingencyWorld {
         &self.screw_in_world
     }
 
+    /// Makes an atom of the true state hold or not. A runtime that simulates what a primitive
+    /// physically did (an insertion that missed the head, a head the camera did not find)
+    /// corrects the scripted effects with it; the next observation shows the change.
+    pub fn set_fact(&mut self, atom: Atom, holds: bool) {
+        if holds {
+            self.truth.insert(atom);
+        } else {
+            self.truth.remove(&atom);
+        }
+    }
+
     /// What the neural predicates report now: the truth, except hidden atoms of screws not yet
     /// revealed, which read as the planner believed them.
     fn perceived(&self) -> Facts {

@@ -8,19 +8,18 @@
 //! the monitor, the assignment, the rule checks and the logs end to end, and is the baseline
 //! the network-driven scenarios are compared with.
 
-use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::path::Path;
 
 use serde::{Deserialize, Serialize};
-use unbolt_store::{Producer, sha256_hex, write_atomic};
 use unbolt_world::{
-    ContingencySpec, ContingencyWorld, Monitor, MonitorConfig, NoRuntimeChecks, World, WorldConfig,
-    proposer_by_name,
+    ContingencySpec, ContingencyWorld, MonitorConfig, NoRuntimeChecks, World, WorldConfig,
 };
 
-use super::log::EpisodeLog;
-use super::run::{Durations, run_logged};
+use super::run::Durations;
+use super::runner::{
+    EpisodeOutcome, EpisodeSlot, MonitorSpec, RunSummary, check_proposer, json_text, log_episode,
+    metadata, run_episodes,
+};
 use crate::error::{Error, Result};
 
 /// Settings of a run of the `contingency` scenario.
@@ -103,84 +102,9 @@ impl ContingencyRun {
     }
 }
 
-/// One episode's outcome, as written beside its log.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct EpisodeOutcome {
-    /// Index in the run.
-    pub episode: usize,
-    /// Its seed.
-    pub seed: u64,
-    /// Screws on the pack.
-    pub screws: usize,
-    /// The goal was observed.
-    pub success: bool,
-    /// Why it ended.
-    pub reason: String,
-    /// Replans.
-    pub replans: usize,
-    /// Primitives dispatched.
-    pub primitives: usize,
-    /// Primitives that failed.
-    pub failed_primitives: usize,
-    /// Coordination steps.
-    pub coordinated: usize,
-    /// Rule checks that ran, that blocked a step, that found a breach.
-    pub rule_checks: u64,
-    /// Of those, enforcements.
-    pub rule_enforced: u64,
-    /// Of those, violations.
-    pub rule_violated: u64,
-    /// Simulated time, seconds.
-    pub sim_time_s: f64,
-    /// Wall time of planning, simulating and logging, seconds.
-    pub wall_s: f64,
-    /// The log file (name within the run directory).
-    pub log: String,
-    /// Its size.
-    pub log_bytes: u64,
-    /// Its SHA-256.
-    pub log_sha256: String,
-    /// Messages in it.
-    pub messages: u64,
-    /// The code that ran it (`Producer::id`).
-    pub producer: String,
-    /// SHA-256 of the run's settings as JSON: an episode is reused by a rerun only when this
-    /// and the producer match and its log is intact.
-    pub settings_sha256: String,
-}
-
-/// A run's summary (`summary.json`).
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct RunSummary {
-    /// The scenario.
-    pub scenario: String,
-    /// The settings.
-    pub settings: ContingencyRun,
-    /// The code that ran it.
-    pub producer: Producer,
-    /// Episodes whose goal was observed, percent.
-    pub success_pct: f64,
-    /// Mean replans per episode.
-    pub mean_replans: f64,
-    /// Mean primitives per episode.
-    pub mean_primitives: f64,
-    /// RRCR over every check of the run ((compliant + enforced) / checks).
-    pub rrcr: Option<f64>,
-    /// Total log bytes.
-    pub log_bytes: u64,
-    /// Wall time of the run, seconds.
-    pub wall_s: f64,
-    /// Every episode.
-    pub episodes: Vec<EpisodeOutcome>,
-}
-
 /// Runs the scenario into `out` (`episode-NNNN.mcap`, `episode-NNNN.json`, `summary.json`),
-/// calling `progress(done, total)` after each episode.
-///
-/// A run that was killed is completed by running it again: an episode whose outcome file
-/// exists, was written by the same code for the same settings and whose log still has the
-/// recorded SHA-256 is kept as it is; every other episode is run (again), and temporary files
-/// a killed write left behind are removed.
+/// calling `progress(done, total)` after each episode; a killed run is completed by running
+/// it again (see [`run_episodes`](super::runner)).
 pub fn run_contingency(
     settings: &ContingencyRun,
     out: &Path,
@@ -188,102 +112,26 @@ pub fn run_contingency(
 ) -> Result<RunSummary> {
     settings.validate()?;
     let world = World::disassembly()?;
-    if proposer_by_name(&world, &settings.proposer).is_none() {
-        return Err(Error::InvalidSetting {
-            key: "proposer".to_string(),
-            reason: format!(
-                "unknown proposer `{}` (gbfs, astar, greedy, examples)",
-                settings.proposer
-            ),
-        });
-    }
-    std::fs::create_dir_all(out).map_err(|e| Error::Log {
-        path: out.to_path_buf(),
-        reason: e.to_string(),
-    })?;
-    remove_stale_temporaries(out)?;
-    let producer = Producer::current();
-    let settings_sha256 = sha256_hex(json_text(settings).as_bytes());
-    let started = Instant::now();
-    let mut episodes = Vec::with_capacity(settings.episodes);
-    for i in 0..settings.episodes {
-        let episode = match finished_episode(out, i, &producer.id(), &settings_sha256) {
-            Some(done) => done,
-            None => run_episode(&world, settings, &producer, &settings_sha256, i, out)?,
-        };
-        episodes.push(episode);
-        progress(i + 1, settings.episodes);
-    }
-    let n = episodes.len() as f64;
-    let checks: u64 = episodes.iter().map(|e| e.rule_checks).sum();
-    let violated: u64 = episodes.iter().map(|e| e.rule_violated).sum();
-    let summary = RunSummary {
-        scenario: "contingency".to_string(),
-        settings: settings.clone(),
-        producer,
-        success_pct: 100.0 * episodes.iter().filter(|e| e.success).count() as f64 / n,
-        mean_replans: episodes.iter().map(|e| e.replans as f64).sum::<f64>() / n,
-        mean_primitives: episodes.iter().map(|e| e.primitives as f64).sum::<f64>() / n,
-        rrcr: (checks > 0).then(|| (checks - violated) as f64 / checks as f64),
-        log_bytes: episodes.iter().map(|e| e.log_bytes).sum(),
-        wall_s: started.elapsed().as_secs_f64(),
-        episodes,
-    };
-    let path = out.join("summary.json");
-    let json = serde_json::to_vec_pretty(&summary).map_err(|e| Error::Log {
-        path: path.clone(),
-        reason: e.to_string(),
-    })?;
-    write_atomic(&path, &json)?;
-    Ok(summary)
-}
-
-/// Episode `i` as a previous run of the same code and settings left it, when its outcome and
-/// its intact log are both there.
-fn finished_episode(
-    out: &Path,
-    i: usize,
-    producer: &str,
-    settings_sha256: &str,
-) -> Option<EpisodeOutcome> {
-    let text = std::fs::read_to_string(out.join(format!("episode-{i:04}.json"))).ok()?;
-    let done: EpisodeOutcome = serde_json::from_str(&text).ok()?;
-    let log = std::fs::read(out.join(&done.log)).ok()?;
-    (done.episode == i
-        && done.producer == producer
-        && done.settings_sha256 == settings_sha256
-        && sha256_hex(&log) == done.log_sha256)
-        .then_some(done)
-}
-
-/// Removes the temporary files (`.name.pid.n.tmp`) that a killed atomic write leaves.
-fn remove_stale_temporaries(out: &Path) -> Result<()> {
-    let io = |e: std::io::Error| Error::Log {
-        path: out.to_path_buf(),
-        reason: e.to_string(),
-    };
-    for entry in std::fs::read_dir(out).map_err(io)? {
-        let path = entry.map_err(io)?.path();
-        let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
-        if let Some(name) = name
-            && name.starts_with(".episode-")
-            && name.ends_with(".tmp")
-        {
-            std::fs::remove_file(&path).map_err(io)?;
-        }
-    }
-    Ok(())
+    check_proposer(&world, &settings.proposer)?;
+    run_episodes(
+        "contingency",
+        serde_json::to_value(settings).map_err(|e| Error::InvalidSetting {
+            key: "settings".into(),
+            reason: e.to_string(),
+        })?,
+        settings.episodes,
+        out,
+        progress,
+        &mut |slot| run_episode(&world, settings, slot),
+    )
 }
 
 fn run_episode(
     world: &World,
     settings: &ContingencyRun,
-    producer: &Producer,
-    settings_sha256: &str,
-    i: usize,
-    out: &Path,
+    slot: &EpisodeSlot<'_>,
 ) -> Result<EpisodeOutcome> {
-    let started = Instant::now();
+    let i = slot.index;
     let seed = settings.episode_seed(i);
     let screws = settings.episode_screws(i);
     let spec = ContingencySpec::random(screws, seed, settings.rate);
@@ -292,76 +140,37 @@ fn run_episode(
         ..settings.world.clone()
     };
     let known = spec.known(world)?;
-    let mut proposer =
-        proposer_by_name(world, &settings.proposer).expect("the proposer was checked");
-    let mut checks = NoRuntimeChecks;
-    let mut monitor = Monitor::new(
-        world,
-        &known,
-        settings.monitor.clone(),
-        proposer.as_mut(),
-        &mut checks,
-    )?;
     let mut source = ContingencyWorld::new(world, &spec, &world_config)?;
-    let name = format!("episode-{i:04}");
-    let log_path: PathBuf = out.join(format!("{name}.mcap"));
-    let metadata = BTreeMap::from([
-        ("scenario".to_string(), "contingency".to_string()),
-        ("episode".to_string(), i.to_string()),
-        ("seed".to_string(), seed.to_string()),
-        ("pack".to_string(), json_text(&spec)),
-        ("world".to_string(), json_text(&world_config)),
-        ("monitor".to_string(), json_text(&settings.monitor)),
-        ("proposer".to_string(), settings.proposer.clone()),
-        (
-            "models".to_string(),
-            "none: the scripted world's predicates".to_string(),
-        ),
-        ("producer".to_string(), producer.id()),
-        (
-            "commit".to_string(),
-            producer.commit.clone().unwrap_or_default(),
-        ),
-        ("version".to_string(), producer.version.clone()),
-    ]);
-    let mut log = EpisodeLog::create(&log_path, metadata)?;
-    let logged = run_logged(&mut monitor, &mut source, &settings.durations, &mut log)?;
-    let written = log.finish()?;
-    let report = monitor.ledger().report();
-    let outcome = EpisodeOutcome {
-        episode: i,
+    let metadata = metadata(
+        slot.producer,
+        [
+            ("scenario", "contingency".to_string()),
+            ("episode", i.to_string()),
+            ("seed", seed.to_string()),
+            ("pack", json_text(&spec)),
+            ("world", json_text(&world_config)),
+            ("monitor", json_text(&settings.monitor)),
+            ("proposer", settings.proposer.clone()),
+            (
+                "models",
+                "none: the scripted world's predicates".to_string(),
+            ),
+        ],
+    );
+    let monitor = MonitorSpec {
+        world,
+        known: &known,
+        monitor: &settings.monitor,
+        proposer: &settings.proposer,
+        durations: &settings.durations,
+    };
+    log_episode(
+        &monitor,
+        &mut source,
+        &mut NoRuntimeChecks,
+        slot,
         seed,
         screws,
-        success: logged.episode.success,
-        reason: logged.reason,
-        replans: logged.episode.replans,
-        primitives: logged.episode.dispatched,
-        failed_primitives: logged.episode.failed_primitives,
-        coordinated: logged.episode.coordinated,
-        rule_checks: report.checked,
-        rule_enforced: report.enforced,
-        rule_violated: report.violated,
-        sim_time_s: logged.sim_time_s,
-        wall_s: started.elapsed().as_secs_f64(),
-        log: format!("{name}.mcap"),
-        log_bytes: written.bytes,
-        log_sha256: written.sha256,
-        messages: written.messages,
-        producer: producer.id(),
-        settings_sha256: settings_sha256.to_string(),
-    };
-    let path = out.join(format!("{name}.json"));
-    let json = serde_json::to_vec_pretty(&outcome).map_err(|e| Error::Log {
-        path: path.clone(),
-        reason: e.to_string(),
-    })?;
-    write_atomic(&path, &json)?;
-    Ok(outcome)
-}
-
-/// JSON text of a settings value, for the log's metadata record.
-fn json_text<T: Serialize>(value: &T) -> String {
-    // Settings are plain data (numbers, strings, maps with string keys): serialising them
-    // cannot fail.
-    serde_json::to_string(value).unwrap_or_default()
+        metadata,
+    )
 }

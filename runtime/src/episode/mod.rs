@@ -1,14 +1,21 @@
 //! Episodes: the world model's monitor driving a simulated cell, every observation, command,
-//! decision and rule check logged to one MCAP file per episode.
+//! decision, rule check, camera frame, wrench sample and network reading logged to one MCAP
+//! file per episode.
 
+mod cell;
 mod contingency;
+mod line;
 mod log;
 mod run;
+mod runner;
 mod schemas;
 
-pub use contingency::{ContingencyRun, EpisodeOutcome, RunSummary, run_contingency};
+pub use cell::{CellConfig, CellMessage, Fusion, PerceivedCell, PerceptionCounts};
+pub use contingency::{ContingencyRun, run_contingency};
+pub use line::{LineRun, run_line};
 pub use log::{
     EpisodeLog, EpisodeRecord, LoggedMessage, METADATA_NAME, SIM_EPOCH_NS, Written, read_episode,
 };
-pub use run::{Durations, LoggedEpisode, run_logged};
+pub use run::{CellSource, Durations, LoggedEpisode, run_logged};
+pub use runner::{EpisodeOutcome, RunSummary};
 pub use schemas::{ALL as TOPICS, Topic};

@@ -13,6 +13,7 @@ use unbolt_world::{
     Command, CommandOutcome, Episode, Monitor, Observation, RULE_COUNT, RuleCounter, StateSource,
 };
 
+use super::cell::{CellMessage, PerceivedCell};
 use super::log::{EpisodeLog, SIM_EPOCH_NS};
 use super::schemas::{COMMANDS, DECISIONS, OUTCOME, RULE_CHECKS, SYMBOLS, TF};
 use crate::error::{Error, Result};
@@ -184,6 +185,23 @@ impl Logger<'_> {
     }
 }
 
+/// A state source that also emits messages of its own while it runs a command (camera frames,
+/// wrench samples, network readings), logged at the command's start plus their offset.
+pub trait CellSource: StateSource {
+    /// The messages emitted since the last call.
+    fn take_messages(&mut self) -> Vec<CellMessage> {
+        Vec::new()
+    }
+}
+
+impl CellSource for unbolt_world::ContingencyWorld {}
+
+impl CellSource for PerceivedCell<'_> {
+    fn take_messages(&mut self) -> Vec<CellMessage> {
+        PerceivedCell::take_messages(self)
+    }
+}
+
 fn source_error(e: Box<dyn std::error::Error + Send + Sync>) -> Error {
     Error::World(unbolt_world::Error::Source { source: e })
 }
@@ -191,7 +209,7 @@ fn source_error(e: Box<dyn std::error::Error + Send + Sync>) -> Error {
 /// Drives `monitor` over `source` until the episode ends, logging everything to `log`.
 pub fn run_logged(
     monitor: &mut Monitor<'_>,
-    source: &mut dyn StateSource,
+    source: &mut dyn CellSource,
     durations: &Durations,
     log: &mut EpisodeLog,
 ) -> Result<LoggedEpisode> {
@@ -211,8 +229,18 @@ pub fn run_logged(
         if let Command::Finish { reason, .. } = &command {
             return finish(logger, monitor, reason.clone(), now_ns);
         }
+        let started_ns = now_ns;
         now_ns += (durations.of(&command) * 1e9).round() as u64;
-        let observation = match source.execute(&command) {
+        let executed = source.execute(&command);
+        let mut last_ns = now_ns;
+        for m in source.take_messages() {
+            let at = started_ns + m.offset_ns;
+            last_ns = last_ns.max(at);
+            logger.write(m.topic, at, &m.data)?;
+        }
+        // A command lasts at least as long as what it recorded (a force exploration's trace).
+        now_ns = last_ns;
+        let observation = match executed {
             Ok(o) => o,
             Err(e) => {
                 let mut o = source.observe().map_err(source_error)?;

@@ -170,8 +170,258 @@ pub const OUTCOME: Topic = Topic {
 }"#,
 };
 
+/// `foxglove.CompressedImage`: the eye-in-hand camera's colour frame (PNG).
+pub const CAMERA_COLOR: Topic = Topic {
+    name: "/camera/color",
+    schema_name: "foxglove.CompressedImage",
+    schema: COMPRESSED_IMAGE,
+};
+
+/// `foxglove.CompressedImage`: the registered depth frame (16-bit PNG, the unit in
+/// `/camera/calibration`'s frame and the episode metadata: 0.1 mm, 0 = no depth).
+pub const CAMERA_DEPTH: Topic = Topic {
+    name: "/camera/depth",
+    schema_name: "foxglove.CompressedImage",
+    schema: COMPRESSED_IMAGE,
+};
+
+const COMPRESSED_IMAGE: &str = r#"{
+  "title": "foxglove.CompressedImage",
+  "description": "A compressed image",
+  "type": "object",
+  "properties": {
+    "timestamp": {
+      "type": "object",
+      "properties": {
+        "sec": {"type": "integer", "minimum": 0},
+        "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}
+      },
+      "required": ["sec", "nsec"]
+    },
+    "frame_id": {"type": "string"},
+    "data": {"type": "string", "contentEncoding": "base64"},
+    "format": {"type": "string"}
+  },
+  "required": ["timestamp", "frame_id", "data", "format"]
+}"#;
+
+/// `foxglove.CameraCalibration`: the pinhole model of the frames (no distortion).
+pub const CAMERA_CALIBRATION: Topic = Topic {
+    name: "/camera/calibration",
+    schema_name: "foxglove.CameraCalibration",
+    schema: r#"{
+  "title": "foxglove.CameraCalibration",
+  "description": "Camera calibration parameters",
+  "type": "object",
+  "properties": {
+    "timestamp": {
+      "type": "object",
+      "properties": {
+        "sec": {"type": "integer", "minimum": 0},
+        "nsec": {"type": "integer", "minimum": 0, "maximum": 999999999}
+      },
+      "required": ["sec", "nsec"]
+    },
+    "frame_id": {"type": "string"},
+    "width": {"type": "integer", "minimum": 0},
+    "height": {"type": "integer", "minimum": 0},
+    "distortion_model": {"type": "string"},
+    "D": {"type": "array", "items": {"type": "number"}},
+    "K": {"type": "array", "items": {"type": "number"}, "minItems": 9, "maxItems": 9},
+    "R": {"type": "array", "items": {"type": "number"}, "minItems": 9, "maxItems": 9},
+    "P": {"type": "array", "items": {"type": "number"}, "minItems": 12, "maxItems": 12}
+  },
+  "required": ["timestamp", "frame_id", "width", "height", "distortion_model", "D", "K", "R", "P"]
+}"#,
+};
+
+/// `unbolt.WrenchStamped`: one sample of the 6-axis sensor, the fields of ROS 2
+/// `geometry_msgs/msg/WrenchStamped` in JSON (N, N·m, sensor frame).
+pub const WRENCH: Topic = Topic {
+    name: "/force/wrench",
+    schema_name: "unbolt.WrenchStamped",
+    schema: r##"{
+  "title": "unbolt.WrenchStamped",
+  "type": "object",
+  "properties": {
+    "header": {
+      "type": "object",
+      "properties": {
+        "stamp": {
+          "type": "object",
+          "properties": {
+            "sec": {"type": "integer", "minimum": 0},
+            "nanosec": {"type": "integer", "minimum": 0, "maximum": 999999999}
+          },
+          "required": ["sec", "nanosec"]
+        },
+        "frame_id": {"type": "string"}
+      },
+      "required": ["stamp", "frame_id"]
+    },
+    "wrench": {
+      "type": "object",
+      "properties": {
+        "force": {"$ref": "#/$defs/vector3"},
+        "torque": {"$ref": "#/$defs/vector3"}
+      },
+      "required": ["force", "torque"]
+    }
+  },
+  "required": ["header", "wrench"],
+  "$defs": {
+    "vector3": {
+      "type": "object",
+      "properties": {"x": {"type": "number"}, "y": {"type": "number"}, "z": {"type": "number"}},
+      "required": ["x", "y", "z"]
+    }
+  }
+}"##,
+};
+
+/// `unbolt.VisionEstimate`: the vision network's reading of one frame, the frame named by
+/// its sequence numbers on `/camera/color` and `/camera/depth`, and the model that read it.
+pub const VISION: Topic = Topic {
+    name: "/perception/vision",
+    schema_name: "unbolt.VisionEstimate",
+    schema: r#"{
+  "title": "unbolt.VisionEstimate",
+  "type": "object",
+  "properties": {
+    "robot": {"type": "string"},
+    "screw": {"type": "string"},
+    "engagement": {"type": "integer", "minimum": 1},
+    "tool_offset": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4},
+    "color_sequence": {"type": "integer", "minimum": 1},
+    "depth_sequence": {"type": ["integer", "null"], "minimum": 1},
+    "pose": {"type": "object"},
+    "class_probs": {"type": "array", "items": {"type": "number"}},
+    "rust_probs": {"type": "array", "items": {"type": "number"}},
+    "phi": {"type": "object", "additionalProperties": {"type": "number"}},
+    "symbols": {"type": "array", "items": {"type": "string"}},
+    "used": {"type": "boolean"},
+    "model": {"type": "object", "required": ["family", "version", "weights_sha256"]}
+  },
+  "required": ["robot", "screw", "engagement", "tool_offset", "color_sequence", "pose", "phi", "symbols", "used", "model"]
+}"#,
+};
+
+/// `unbolt.ForceEstimate`: the force network's reading of one exploration, the trace named
+/// by its first sequence number on `/force/wrench` and its length.
+pub const FORCE: Topic = Topic {
+    name: "/perception/force",
+    schema_name: "unbolt.ForceEstimate",
+    schema: r#"{
+  "title": "unbolt.ForceEstimate",
+  "type": "object",
+  "properties": {
+    "robot": {"type": "string"},
+    "screw": {"type": "string"},
+    "engagement": {"type": "integer", "minimum": 1},
+    "tool_offset": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4},
+    "first_wrench_sequence": {"type": "integer", "minimum": 1},
+    "samples": {"type": "integer", "minimum": 1},
+    "dt_s": {"type": "number", "exclusiveMinimum": 0},
+    "misalignment": {"type": "object"},
+    "phi": {"type": "object", "additionalProperties": {"type": "number"}},
+    "symbols": {"type": "array", "items": {"type": "string"}},
+    "model": {"type": "object", "required": ["family", "version", "weights_sha256"]}
+  },
+  "required": ["robot", "screw", "engagement", "tool_offset", "first_wrench_sequence", "samples", "dt_s", "misalignment", "phi", "symbols", "model"]
+}"#,
+};
+
+/// `unbolt.Fusion`: one Kalman update of a screw's pose (rule 15) and the tool correction
+/// it led to, tool frame (x, y in m; tilt_x, tilt_y in rad).
+pub const FUSION: Topic = Topic {
+    name: "/perception/fusion",
+    schema_name: "unbolt.Fusion",
+    schema: r#"{
+  "title": "unbolt.Fusion",
+  "type": "object",
+  "properties": {
+    "robot": {"type": "string"},
+    "screw": {"type": "string"},
+    "sensor": {"enum": ["vision", "force"]},
+    "components": {"type": "array", "items": {"type": "string"}},
+    "measured": {"type": "array", "items": {"type": "number"}},
+    "nis": {"type": ["number", "null"]},
+    "accepted": {"type": "boolean"},
+    "disagreement": {"type": "boolean"},
+    "correction": {"type": "array", "items": {"type": "number"}},
+    "sigma": {"type": "array", "items": {"type": "number", "minimum": 0}}
+  },
+  "required": ["robot", "screw", "sensor", "components", "measured", "accepted", "disagreement", "correction", "sigma"]
+}"#,
+};
+
+/// `unbolt.Insertion`: what an insertion physically did: the sleeve's offset from the head
+/// when it went down (the simulator's truth), whether the head was captured, and for a
+/// captured head the verified pose the seated sleeve measures (its compliance deflection
+/// `[x, y, tilt_x, tilt_y]` and the head's distance from the camera).
+pub const INSERTION: Topic = Topic {
+    name: "/cell/insertion",
+    schema_name: "unbolt.Insertion",
+    schema: r#"{
+  "title": "unbolt.Insertion",
+  "type": "object",
+  "properties": {
+    "robot": {"type": "string"},
+    "screw": {"type": "string"},
+    "engagement": {"type": "integer", "minimum": 1},
+    "tool_offset": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4},
+    "lateral_m": {"type": "number", "minimum": 0},
+    "tilt_rad": {"type": "number", "minimum": 0},
+    "captured": {"type": "boolean"},
+    "seated": {
+      "type": ["object", "null"],
+      "properties": {
+        "offset": {"type": "array", "items": {"type": "number"}, "minItems": 4, "maxItems": 4},
+        "z_m": {"type": "number"}
+      }
+    }
+  },
+  "required": ["robot", "screw", "engagement", "tool_offset", "lateral_m", "tilt_rad", "captured"]
+}"#,
+};
+
+/// `unbolt.SimTruth`: the simulator's ground truth behind a frame or a trace — for
+/// evaluating the perception and the relabelling, never read by either.
+pub const TRUTH: Topic = Topic {
+    name: "/sim/truth",
+    schema_name: "unbolt.SimTruth",
+    schema: r#"{
+  "title": "unbolt.SimTruth",
+  "type": "object",
+  "properties": {
+    "robot": {"type": "string"},
+    "screw": {"type": "string"},
+    "of": {"enum": ["/camera/color", "/force/wrench"]},
+    "sequence": {"type": "integer", "minimum": 1},
+    "labels": {"type": "object"}
+  },
+  "required": ["robot", "screw", "of", "sequence", "labels"]
+}"#,
+};
+
 /// Every channel an episode log may hold.
-pub const ALL: [Topic; 6] = [TF, SYMBOLS, COMMANDS, DECISIONS, RULE_CHECKS, OUTCOME];
+pub const ALL: [Topic; 15] = [
+    TF,
+    SYMBOLS,
+    COMMANDS,
+    DECISIONS,
+    RULE_CHECKS,
+    OUTCOME,
+    CAMERA_COLOR,
+    CAMERA_DEPTH,
+    CAMERA_CALIBRATION,
+    WRENCH,
+    VISION,
+    FORCE,
+    FUSION,
+    INSERTION,
+    TRUTH,
+];
 
 #[cfg(test)]
 mod tests {

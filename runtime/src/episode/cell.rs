@@ -1,0 +1,660 @@
+//! The perceiving cell: the scripted world's symbolic truth (rust, obstacles and heads revealed
+//! as they are met) with the screw's pose made physical and perceived by the exported
+//! networks.
+//!
+//! A `move` (or the SAU's `aim`) leaves the tool at a coarse pose: the true screw pose in the
+//! tool's camera frame is drawn from the scene distribution (the lateral offset up to 15 mm,
+//! tilts up to 10°). `aim_v` renders the eye-in-hand RGB-D frame at the tool's current pose and
+//! the vision network reads it; `aim_f` simulates the force exploration from the tool's
+//! current offset and the force network reads the trace. Each reading updates a Kalman filter
+//! of the screw pose (x, y, tilt_x, tilt_y; the networks' residual covariances from their
+//! cards as measurement noise, a χ² gate on the innovation: a force reading that disagrees
+//! with vision re-initialises the filter from force, §4.3's cross-validation), and the tool
+//! moves to the filter's mean. `insert` captures the head only when the remaining offset is
+//! within the sleeve's capture (1.5 mm lateral, 2° tilt by default); a missed insertion is
+//! observed as `clamped` and `target_aim` false, and the monitor replans (aim_f, insert).
+//! Every frame, trace, reading, fusion step and insertion is logged; the simulator's truth
+//! behind each frame and trace goes to `/sim/truth`, for evaluation only.
+
+use std::collections::BTreeMap;
+
+use base64::Engine as _;
+use serde::{Deserialize, Serialize};
+use serde_json::{Value, json};
+use unbolt_cards::{PoseKalman, PoseSensor, ResidualCovariance};
+use unbolt_datasets::{ALIGNED_LATERAL_M, ALIGNED_TILT_RAD, Distribution};
+use unbolt_sim::{
+    AIM_LATERAL_M, AIM_TILT_RAD, FORCE_LATERAL_M, FORCE_TILT_RAD, VisionParams, render_vision,
+    sample_force_params, sample_vision_params, simulate_force,
+};
+use unbolt_world::{Atom, Command, ContingencyWorld, Observation, StateSource, Step, World};
+
+use super::log::SIM_EPOCH_NS;
+use super::schemas::{
+    CAMERA_CALIBRATION, CAMERA_COLOR, CAMERA_DEPTH, FORCE, FUSION, INSERTION, TRUTH, Topic, VISION,
+    WRENCH,
+};
+use crate::error::{Error, Result};
+use crate::perception::Perception;
+
+/// The pose components the filter tracks, tool (camera) frame.
+const FUSED: [&str; 4] = ["x", "y", "tilt_x", "tilt_y"];
+
+/// Which readings move the tool before an insertion (Table C.4's three rows).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Fusion {
+    /// Vision only: `aim_f` is not available.
+    Vision,
+    /// Force only: frames are read and logged but do not move the tool.
+    Force,
+    /// Both, fused by the Kalman filter.
+    #[default]
+    Fused,
+}
+
+/// Settings of the perceiving cell.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CellConfig {
+    /// The scene distribution frames and traces are drawn from.
+    pub distribution: Distribution,
+    /// Which readings move the tool.
+    pub fusion: Fusion,
+    /// Largest lateral offset (m) at which the sleeve captures the head.
+    pub capture_lateral_m: f64,
+    /// Largest tilt (rad) at which it does.
+    pub capture_tilt_rad: f64,
+    /// χ² gate on a reading's normalised innovation (4 components; 13.28 is the 99 % point):
+    /// a force reading beyond it disagrees with the estimate so far.
+    pub gate_chi2: f64,
+}
+
+impl Default for CellConfig {
+    fn default() -> Self {
+        Self {
+            distribution: Distribution::Line,
+            fusion: Fusion::Fused,
+            capture_lateral_m: ALIGNED_LATERAL_M,
+            capture_tilt_rad: ALIGNED_TILT_RAD,
+            gate_chi2: 13.28,
+        }
+    }
+}
+
+impl CellConfig {
+    /// Checks the tolerances and the gate.
+    pub fn validate(&self) -> Result<()> {
+        for (key, v) in [
+            ("cell.capture_lateral_m", self.capture_lateral_m),
+            ("cell.capture_tilt_rad", self.capture_tilt_rad),
+            ("cell.gate_chi2", self.gate_chi2),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::InvalidSetting {
+                    key: key.to_string(),
+                    reason: format!("{v} is not a positive number"),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What the cell's perception did in one episode.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PerceptionCounts {
+    /// Frames the vision network read.
+    pub frames: u64,
+    /// Of those, frames whose head pattern it did not find (`pattern` below τ).
+    pub pattern_missed: u64,
+    /// Force explorations the force network read.
+    pub explorations: u64,
+    /// Force readings that disagreed with the estimate so far (gate exceeded).
+    pub disagreements: u64,
+    /// Insertions that went down.
+    pub insertions: u64,
+    /// Of those, insertions that missed the head.
+    pub missed_insertions: u64,
+}
+
+/// A message the cell emitted while running a command, `offset_ns` after the command began.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CellMessage {
+    /// Its channel.
+    pub topic: Topic,
+    /// Time since the command began.
+    pub offset_ns: u64,
+    /// The JSON message.
+    pub data: Value,
+}
+
+/// The tool's offset from where it arrived, `[x, y, tilt_x, tilt_y]` (m, rad): logged with
+/// every reading as `tool_offset`, so a relabeller can express a pose verified later in the
+/// frame of an earlier reading.
+///
+/// A robot engaged on a screw: the scene it sees, the true pose of the screw relative to the
+/// tool when it arrived, what the tool has moved since, and the filter.
+struct Engagement {
+    scene: VisionParams,
+    /// True (x, y, tilt_x, tilt_y) of the screw in the tool frame at arrival.
+    arrival: [f64; 4],
+    /// How far the tool has moved since, in the same components.
+    applied: [f64; 4],
+    filter: PoseKalman,
+    /// Its number within the episode (from 1), logged with every reading.
+    number: u64,
+}
+
+impl Engagement {
+    /// The true offset of the screw from the tool now.
+    fn offset(&self) -> [f64; 4] {
+        std::array::from_fn(|i| self.arrival[i] - self.applied[i])
+    }
+}
+
+/// The perceiving cell (a [`StateSource`] for the monitor).
+pub struct PerceivedCell<'p> {
+    inner: ContingencyWorld,
+    world: World,
+    perception: &'p Perception,
+    config: CellConfig,
+    seed: u64,
+    draws: u64,
+    arrivals: u64,
+    engaged: BTreeMap<(String, String), Engagement>,
+    vision_sensor: PoseSensor,
+    force_sensor: PoseSensor,
+    /// Messages per channel written so far (the cell is the only writer of its channels, so
+    /// these are the log's sequence numbers).
+    sequences: BTreeMap<&'static str, u32>,
+    pending: Vec<CellMessage>,
+    counts: PerceptionCounts,
+}
+
+/// One Kalman update, as logged on `/perception/fusion`.
+struct FusionStep<'i> {
+    sensor: &'static str,
+    measured: [f64; 4],
+    innovation: &'i unbolt_cards::Innovation,
+    disagreement: bool,
+    correction: [f64; 4],
+}
+
+/// The sensor of `covariance` restricted to the filtered components.
+fn sensor(name: &str, covariance: &ResidualCovariance) -> Result<PoseSensor> {
+    let index = |c: &str| covariance.components.iter().position(|x| x == c);
+    let idx: Vec<usize> = FUSED
+        .iter()
+        .map(|c| {
+            index(c).ok_or_else(|| Error::InvalidSetting {
+                key: format!("{name} card residual covariance"),
+                reason: format!("has no component `{c}`"),
+            })
+        })
+        .collect::<Result<_>>()?;
+    let matrix = idx
+        .iter()
+        .map(|&i| idx.iter().map(|&j| covariance.matrix[i][j]).collect())
+        .collect();
+    Ok(PoseSensor::new(name, &FUSED, matrix)?)
+}
+
+/// A frame as PNG bytes (encoding an in-memory image fails only on a size overflow).
+fn png<E: std::fmt::Display>(encoded: std::result::Result<Vec<u8>, E>) -> Result<Vec<u8>> {
+    encoded.map_err(|e| Error::InvalidSetting {
+        key: "camera".into(),
+        reason: format!("PNG encoding failed: {e}"),
+    })
+}
+
+fn stamp(t_ns: u64) -> Value {
+    json!({"sec": t_ns / 1_000_000_000, "nsec": t_ns % 1_000_000_000})
+}
+
+impl<'p> PerceivedCell<'p> {
+    /// The cell over a scripted world, perceiving with `perception`; `seed` drives every
+    /// scene and trace it draws.
+    pub fn new(
+        inner: ContingencyWorld,
+        world: &World,
+        perception: &'p Perception,
+        config: &CellConfig,
+        seed: u64,
+    ) -> Result<Self> {
+        config.validate()?;
+        let vision_sensor = sensor(
+            "vision",
+            &perception.vision.card().body.predicates.residual_covariance,
+        )?;
+        let force_sensor = sensor(
+            "force",
+            &perception.force.card().body.predicates.residual_covariance,
+        )?;
+        Ok(Self {
+            inner,
+            world: world.clone(),
+            perception,
+            config: config.clone(),
+            seed,
+            draws: 0,
+            arrivals: 0,
+            engaged: BTreeMap::new(),
+            vision_sensor,
+            force_sensor,
+            sequences: BTreeMap::new(),
+            pending: Vec::new(),
+            counts: PerceptionCounts::default(),
+        })
+    }
+
+    /// What the perception did so far.
+    pub fn counts(&self) -> PerceptionCounts {
+        self.counts
+    }
+
+    /// The messages emitted since the last call.
+    pub fn take_messages(&mut self) -> Vec<CellMessage> {
+        std::mem::take(&mut self.pending)
+    }
+
+    fn emit(&mut self, topic: Topic, offset_ns: u64, data: Value) -> u32 {
+        let seq = self.sequences.entry(topic.name).or_insert(0);
+        *seq += 1;
+        self.pending.push(CellMessage {
+            topic,
+            offset_ns,
+            data,
+        });
+        *seq
+    }
+
+    fn draw(&mut self) -> u64 {
+        self.draws += 1;
+        self.draws
+    }
+
+    fn atom(&self, predicate: &str, args: &[&str]) -> Atom {
+        Atom::new(predicate, args)
+    }
+
+    /// The tool arrived at a screw: a fresh coarse pose from the scene distribution.
+    fn arrive(&mut self, robot: &str, screw: &str) -> Result<()> {
+        let image_px = self.perception.vision.card().body.normalisation.image_px as u32;
+        let index = self.draw();
+        let mut scene = sample_vision_params(self.config.distribution, self.seed, index, image_px);
+        if self
+            .perception
+            .vision
+            .card()
+            .body
+            .normalisation
+            .depth
+            .is_none()
+        {
+            scene.depth = None;
+        }
+        let s = &scene.screw;
+        let arrival = [s.x_m, s.y_m, s.tilt_x_rad, s.tilt_y_rad];
+        // The prior: the coarse pose's spread (uniform over ± the ranges).
+        let lateral = AIM_LATERAL_M / 3f64.sqrt();
+        let tilt = AIM_TILT_RAD / 3f64.sqrt();
+        let filter = PoseKalman::new(
+            &FUSED,
+            &[0.0; 4],
+            &[lateral, lateral, tilt, tilt],
+            &[0.0; 4],
+        )?
+        .with_gate(self.config.gate_chi2);
+        self.arrivals += 1;
+        self.engaged.insert(
+            (robot.to_string(), screw.to_string()),
+            Engagement {
+                scene,
+                arrival,
+                applied: [0.0; 4],
+                filter,
+                number: self.arrivals,
+            },
+        );
+        Ok(())
+    }
+
+    /// Moves the tool to the filter's mean; returns the correction.
+    fn follow(engagement: &mut Engagement) -> [f64; 4] {
+        let mean = engagement.filter.mean();
+        let target: [f64; 4] = std::array::from_fn(|i| mean[i]);
+        let correction = std::array::from_fn(|i| target[i] - engagement.applied[i]);
+        engagement.applied = target;
+        correction
+    }
+
+    fn fusion_message(
+        robot: &str,
+        screw: &str,
+        step: &FusionStep<'_>,
+        filter: &PoseKalman,
+    ) -> Value {
+        let sigma: Vec<f64> = FUSED
+            .iter()
+            .map(|c| filter.sigma(c).unwrap_or(0.0))
+            .collect();
+        json!({
+            "robot": robot,
+            "screw": screw,
+            "sensor": step.sensor,
+            "components": FUSED,
+            "measured": step.measured,
+            "nis": step.innovation.nis,
+            "accepted": step.innovation.accepted,
+            "disagreement": step.disagreement,
+            "correction": step.correction,
+            "sigma": sigma,
+        })
+    }
+
+    /// `aim_v`: renders the frame at the tool's pose and reads it.
+    fn aim_vision(&mut self, robot: &str, screw: &str) -> Result<()> {
+        let key = (robot.to_string(), screw.to_string());
+        if !self.engaged.contains_key(&key) {
+            self.arrive(robot, screw)?;
+        }
+        let engagement = self.engaged.get(&key).expect("engaged above");
+        let offset = engagement.offset();
+        let (number, tool) = (engagement.number, engagement.applied);
+        let mut scene = engagement.scene.clone();
+        scene.screw.x_m = offset[0];
+        scene.screw.y_m = offset[1];
+        scene.screw.tilt_x_rad = offset[2];
+        scene.screw.tilt_y_rad = offset[3];
+        let (rgb, depth, labels) = render_vision(&scene)?;
+        let reading = self
+            .perception
+            .see(&rgb.pixels, depth.as_ref().map(|d| d.pixels.as_slice()))?;
+        self.counts.frames += 1;
+        let t = 0;
+        let frame = format!("{robot}_camera");
+        let b64 = base64::engine::general_purpose::STANDARD;
+        let color = b64.encode(png(rgb.to_png())?);
+        let c = scene.camera;
+        self.emit(
+            CAMERA_CALIBRATION,
+            t,
+            json!({
+                "timestamp": stamp(SIM_EPOCH_NS), "frame_id": frame,
+                "width": c.width, "height": c.height, "distortion_model": "plumb_bob",
+                "D": [0.0, 0.0, 0.0, 0.0, 0.0],
+                "K": [c.fx, 0.0, c.cx, 0.0, c.fy, c.cy, 0.0, 0.0, 1.0],
+                "R": [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+                "P": [c.fx, 0.0, c.cx, 0.0, 0.0, c.fy, c.cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+            }),
+        );
+        let color_sequence = self.emit(
+            CAMERA_COLOR,
+            t,
+            json!({"timestamp": stamp(SIM_EPOCH_NS), "frame_id": frame, "data": color,
+                   "format": "png"}),
+        );
+        let depth_sequence = match &depth {
+            Some(d) => {
+                let data = b64.encode(png(d.to_png())?);
+                Some(self.emit(
+                    CAMERA_DEPTH,
+                    t,
+                    json!({"timestamp": stamp(SIM_EPOCH_NS), "frame_id": frame,
+                           "data": data, "format": "png"}),
+                ))
+            }
+            None => None,
+        };
+        self.emit(
+            TRUTH,
+            t,
+            json!({"robot": robot, "screw": screw, "of": CAMERA_COLOR.name,
+                   "sequence": color_sequence, "labels": labels}),
+        );
+        let found = reading.symbols.iter().any(|s| s == "pattern");
+        let used = found && self.config.fusion != Fusion::Force;
+        self.emit(
+            VISION,
+            t,
+            json!({
+                "robot": robot, "screw": screw, "engagement": number, "tool_offset": tool,
+                "color_sequence": color_sequence, "depth_sequence": depth_sequence,
+                "pose": reading.pose, "class_probs": reading.class_probs,
+                "rust_probs": reading.rust_probs, "phi": reading.phi,
+                "symbols": reading.symbols, "used": used,
+                "model": self.perception.vision_model(),
+            }),
+        );
+        let p = self.world.bindings().predicates.clone();
+        if !found {
+            // No head in view: aim_v's effects are not observed.
+            self.counts.pattern_missed += 1;
+            self.inner
+                .set_fact(self.atom(&p.pattern, &[robot, screw]), false);
+            self.inner
+                .set_fact(self.atom(&p.aim, &[robot, screw]), false);
+            return Ok(());
+        }
+        if !used {
+            return Ok(());
+        }
+        let engagement = self.engaged.get_mut(&key).expect("engaged above");
+        // The frame shows the offset from the tool now: a measurement of the arrival pose
+        // once the tool's own motion is added back.
+        let e = &reading.pose;
+        let measured = [
+            e.x + engagement.applied[0],
+            e.y + engagement.applied[1],
+            e.tilt_x + engagement.applied[2],
+            e.tilt_y + engagement.applied[3],
+        ];
+        let innovation = engagement.filter.update(&self.vision_sensor, &measured)?;
+        let correction = Self::follow(engagement);
+        let step = FusionStep {
+            sensor: "vision",
+            measured,
+            innovation: &innovation,
+            disagreement: false,
+            correction,
+        };
+        let message = Self::fusion_message(robot, screw, &step, &engagement.filter);
+        self.emit(FUSION, t, message);
+        Ok(())
+    }
+
+    /// `aim_f`: the force exploration from the tool's current offset, read by the network.
+    fn aim_force(&mut self, robot: &str, screw: &str) -> Result<()> {
+        let key = (robot.to_string(), screw.to_string());
+        if !self.engaged.contains_key(&key) {
+            self.arrive(robot, screw)?;
+        }
+        let steps = self.perception.force.card().body.normalisation.raw_steps;
+        let index = self.draw();
+        let mut params = sample_force_params(self.config.distribution, self.seed, index, steps);
+        let offset = self.engaged[&key].offset();
+        let (number, tool) = (self.engaged[&key].number, self.engaged[&key].applied);
+        // The exploration covers ±3 mm and ±3°: an offset beyond that is explored at its edge.
+        let clip = |v: f64, r: f64| v.clamp(-r, r);
+        params.misalignment.dx_m = clip(offset[0], FORCE_LATERAL_M);
+        params.misalignment.dy_m = clip(offset[1], FORCE_LATERAL_M);
+        params.misalignment.tilt_x_rad = clip(offset[2], FORCE_TILT_RAD);
+        params.misalignment.tilt_y_rad = clip(offset[3], FORCE_TILT_RAD);
+        let (wrench, labels) = simulate_force(&params)?;
+        let reading = self.perception.feel(&wrench)?;
+        self.counts.explorations += 1;
+        let frame = format!("{robot}_ft_sensor");
+        let dt_ns = (params.dt_s * 1e9).round() as u64;
+        let mut first = 0;
+        for (k, w) in wrench.iter().enumerate() {
+            let at = k as u64 * dt_ns;
+            let t = SIM_EPOCH_NS + at;
+            let seq = self.emit(
+                WRENCH,
+                at,
+                json!({
+                    "header": {"stamp": {"sec": t / 1_000_000_000, "nanosec": t % 1_000_000_000},
+                               "frame_id": frame},
+                    "wrench": {"force": {"x": w[0], "y": w[1], "z": w[2]},
+                               "torque": {"x": w[3], "y": w[4], "z": w[5]}},
+                }),
+            );
+            if k == 0 {
+                first = seq;
+            }
+        }
+        let end = wrench.len() as u64 * dt_ns;
+        self.emit(
+            TRUTH,
+            end,
+            json!({"robot": robot, "screw": screw, "of": WRENCH.name, "sequence": first,
+                   "labels": labels,
+                   "clipped": params.misalignment.dx_m != offset[0]
+                       || params.misalignment.dy_m != offset[1]
+                       || params.misalignment.tilt_x_rad != offset[2]
+                       || params.misalignment.tilt_y_rad != offset[3]}),
+        );
+        self.emit(
+            FORCE,
+            end,
+            json!({
+                "robot": robot, "screw": screw, "engagement": number, "tool_offset": tool,
+                "first_wrench_sequence": first,
+                "samples": wrench.len(), "dt_s": params.dt_s,
+                "misalignment": reading.misalignment, "phi": reading.phi,
+                "symbols": reading.symbols, "model": self.perception.force_model(),
+            }),
+        );
+        let engagement = self.engaged.get_mut(&key).expect("engaged above");
+        let m = &reading.misalignment;
+        let measured = [
+            m.x + engagement.applied[0],
+            m.y + engagement.applied[1],
+            m.tilt_x + engagement.applied[2],
+            m.tilt_y + engagement.applied[3],
+        ];
+        let innovation = engagement.filter.update(&self.force_sensor, &measured)?;
+        let disagreement = !innovation.accepted;
+        if disagreement {
+            // Vision and force disagree: the contact is the direct measurement, so the
+            // estimate restarts from the force reading alone.
+            self.counts.disagreements += 1;
+            let sigmas: Vec<f64> = (0..4)
+                .map(|i| {
+                    self.force_sensor
+                        .covariance_matrix()
+                        .map(|m| m[(i, i)].max(0.0).sqrt())
+                        .unwrap_or(0.0)
+                })
+                .collect();
+            engagement.filter = PoseKalman::new(&FUSED, &measured, &sigmas, &[0.0; 4])?
+                .with_gate(self.config.gate_chi2);
+        }
+        let correction = Self::follow(engagement);
+        let step = FusionStep {
+            sensor: "force",
+            measured,
+            innovation: &innovation,
+            disagreement,
+            correction,
+        };
+        let message = Self::fusion_message(robot, screw, &step, &engagement.filter);
+        self.emit(FUSION, end, message);
+        Ok(())
+    }
+
+    /// After the scripted `insert`: keeps its `clamped` only when the sleeve captured the head.
+    fn insertion(&mut self, robot: &str, screw: &str) -> Result<()> {
+        let key = (robot.to_string(), screw.to_string());
+        if !self.engaged.contains_key(&key) {
+            self.arrive(robot, screw)?;
+        }
+        let p = self.world.bindings().predicates.clone();
+        let clamped = self.atom(&p.clamped, &[robot, screw]);
+        if !self.inner.truth().contains(&clamped) {
+            // The scripted world refused it (a head the sleeve does not fit, rust).
+            return Ok(());
+        }
+        let o = self.engaged[&key].offset();
+        let (number, tool) = (self.engaged[&key].number, self.engaged[&key].applied);
+        let seated_z = self.engaged[&key].scene.screw.z_m;
+        let lateral = o[0].hypot(o[1]);
+        let tilt = o[2].hypot(o[3]);
+        let captured =
+            lateral <= self.config.capture_lateral_m && tilt <= self.config.capture_tilt_rad;
+        self.counts.insertions += 1;
+        self.emit(
+            INSERTION,
+            0,
+            json!({"robot": robot, "screw": screw, "engagement": number, "tool_offset": tool,
+                   "lateral_m": lateral, "tilt_rad": tilt, "captured": captured,
+                   // A seated sleeve has centred itself on the head: its compliance deflection
+                   // and the height at which it stopped are the verified screw pose.
+                   "seated": captured.then(|| json!({"offset": o, "z_m": seated_z}))}),
+        );
+        if !captured {
+            self.counts.missed_insertions += 1;
+            self.inner.set_fact(clamped, false);
+            self.inner
+                .set_fact(self.atom(&p.aim, &[robot, screw]), false);
+        }
+        Ok(())
+    }
+
+    fn primitive(&mut self, step: &Step) -> Result<()> {
+        let a = self.world.bindings().actions.clone();
+        let (Some(robot), Some(screw)) = (self.world.robot_of(step), self.world.screw_of(step))
+        else {
+            return Ok(());
+        };
+        let (robot, screw) = (robot.to_string(), screw.to_string());
+        if step.action == a.approach || step.action == a.aim_shared {
+            self.arrive(&robot, &screw)
+        } else if step.action == a.aim_vision {
+            self.aim_vision(&robot, &screw)
+        } else if step.action == a.aim_force {
+            self.aim_force(&robot, &screw)
+        } else if step.action == a.insert {
+            self.insertion(&robot, &screw)
+        } else {
+            if step.action == a.retreat {
+                self.engaged.remove(&(robot, screw));
+            }
+            Ok(())
+        }
+    }
+}
+
+fn boxed(e: Error) -> Box<dyn std::error::Error + Send + Sync> {
+    Box::new(e)
+}
+
+impl StateSource for PerceivedCell<'_> {
+    fn observe(
+        &mut self,
+    ) -> std::result::Result<Observation, Box<dyn std::error::Error + Send + Sync>> {
+        self.inner.observe()
+    }
+
+    fn execute(
+        &mut self,
+        command: &Command,
+    ) -> std::result::Result<Observation, Box<dyn std::error::Error + Send + Sync>> {
+        if let Command::Primitive { step, .. } = command {
+            let a = &self.world.bindings().actions;
+            if step.step.action == a.aim_force && self.config.fusion == Fusion::Vision {
+                return Err(
+                    format!("{}: force exploration is off (vision-only cell)", step.step).into(),
+                );
+            }
+        }
+        // The scripted world decides what the symbolic preconditions allow; the physics
+        // then corrects what the primitive really did.
+        self.inner.execute(command)?;
+        if let Command::Primitive { step, .. } = command {
+            self.primitive(&step.step).map_err(boxed)?;
+        }
+        self.inner.observe()
+    }
+}

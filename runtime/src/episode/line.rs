@@ -1,0 +1,225 @@
+//! The `line` scenario: packs run by the perceiving cell ([`PerceivedCell`]) with the current
+//! vision and force models of a model store — the §5.3 single-screw protocol by default (one
+//! screw per pack, no hidden troubles), every frame, trace and reading logged.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use serde_json::json;
+use unbolt_store::ModelStore;
+use unbolt_world::{
+    ContingencySpec, ContingencyWorld, MonitorConfig, NoRuntimeChecks, World, WorldConfig,
+};
+
+use super::cell::{CellConfig, PerceivedCell};
+use super::run::Durations;
+use super::runner::{
+    EpisodeOutcome, EpisodeSlot, MonitorSpec, RunSummary, check_proposer, json_text, log_episode,
+    metadata, run_episodes,
+};
+use crate::error::{Error, Result};
+use crate::perception::Perception;
+
+/// Settings of a run of the `line` scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LineRun {
+    /// Episodes.
+    pub episodes: usize,
+    /// Seed of every pack, scene, trace and draw.
+    pub seed: u64,
+    /// Screws per pack: episode i has `min + i mod (max − min + 1)`.
+    pub screws: (usize, usize),
+    /// Probability of each hidden trouble (rust, obstacle, mismatched head, familiar scene)
+    /// per screw.
+    pub rate: f64,
+    /// The proposer: `gbfs`, `astar`, `greedy` or `examples`.
+    pub proposer: String,
+    /// The model store holding the vision and force models.
+    pub models: PathBuf,
+    /// The vision family; its current version runs.
+    pub vision_family: String,
+    /// The force family; its current version runs.
+    pub force_family: String,
+    /// The perceiving cell.
+    pub cell: CellConfig,
+    /// The scripted world's own failure and error rates (the physics adds the missed
+    /// insertions; its seed is derived per episode).
+    pub world: WorldConfig,
+    /// The monitor's settings.
+    pub monitor: MonitorConfig,
+    /// Simulated duration of each command.
+    pub durations: Durations,
+}
+
+impl Default for LineRun {
+    fn default() -> Self {
+        Self {
+            episodes: 20,
+            seed: 0,
+            screws: (1, 1),
+            rate: 0.0,
+            proposer: "gbfs".to_string(),
+            models: PathBuf::from("models"),
+            vision_family: "vision".to_string(),
+            force_family: "force".to_string(),
+            cell: CellConfig::default(),
+            world: WorldConfig {
+                failure_rate: 0.0,
+                error_rate: 0.0,
+                ..WorldConfig::default()
+            },
+            monitor: MonitorConfig {
+                max_replans: 10,
+                ..MonitorConfig::default()
+            },
+            durations: Durations::default(),
+        }
+    }
+}
+
+impl LineRun {
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<()> {
+        let invalid = |key: &str, reason: String| Error::InvalidSetting {
+            key: key.to_string(),
+            reason,
+        };
+        if self.episodes == 0 {
+            return Err(invalid("episodes", "at least one episode".to_string()));
+        }
+        let (lo, hi) = self.screws;
+        if lo == 0 || hi < lo {
+            return Err(invalid(
+                "screws",
+                format!("({lo}, {hi}) is not a range of at least one screw"),
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.rate) {
+            return Err(invalid(
+                "rate",
+                format!("{} is not a probability", self.rate),
+            ));
+        }
+        self.cell.validate()?;
+        self.world.validate()?;
+        self.durations.validate()?;
+        Ok(())
+    }
+
+    /// Episode `i`'s seed (also its world's and its cell's).
+    pub fn episode_seed(&self, i: usize) -> u64 {
+        self.seed.wrapping_mul(1_000_003).wrapping_add(i as u64)
+    }
+
+    /// Episode `i`'s screw count.
+    pub fn episode_screws(&self, i: usize) -> usize {
+        let (lo, hi) = self.screws;
+        lo + i % (hi - lo + 1)
+    }
+
+    /// The directory of `family`'s current version in the model store.
+    fn current_model(&self, family: &str) -> Result<PathBuf> {
+        let store = ModelStore::new(&self.models);
+        let version = store
+            .current(family)?
+            .ok_or_else(|| Error::InvalidSetting {
+                key: "models".to_string(),
+                reason: format!(
+                    "{} has no current version of `{family}` (train and publish one first, e.g. \
+                 `unbolt train {family}`)",
+                    self.models.display()
+                ),
+            })?;
+        Ok(store.version_dir(family, &version))
+    }
+
+    /// Loads the current vision and force models.
+    pub fn perception(&self) -> Result<Perception> {
+        Perception::load(
+            &self.current_model(&self.vision_family)?,
+            &self.current_model(&self.force_family)?,
+        )
+    }
+}
+
+/// Runs the scenario into `out` (`episode-NNNN.mcap`, `episode-NNNN.json`, `summary.json`),
+/// calling `progress(done, total)` after each episode. The settings recorded (and hashed for
+/// reuse by a rerun) include the models' versions and weight hashes: new models run every
+/// episode again.
+pub fn run_line(
+    settings: &LineRun,
+    out: &Path,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<RunSummary> {
+    settings.validate()?;
+    let world = World::disassembly()?;
+    check_proposer(&world, &settings.proposer)?;
+    let perception = settings.perception()?;
+    let models = json!({
+        "vision": perception.vision_model(),
+        "force": perception.force_model(),
+    });
+    let recorded = json!({"settings": settings, "models": models});
+    run_episodes(
+        "line",
+        recorded,
+        settings.episodes,
+        out,
+        progress,
+        &mut |slot| run_episode(&world, settings, &perception, &models, slot),
+    )
+}
+
+fn run_episode(
+    world: &World,
+    settings: &LineRun,
+    perception: &Perception,
+    models: &serde_json::Value,
+    slot: &EpisodeSlot<'_>,
+) -> Result<EpisodeOutcome> {
+    let i = slot.index;
+    let seed = settings.episode_seed(i);
+    let screws = settings.episode_screws(i);
+    let spec = ContingencySpec::random(screws, seed, settings.rate);
+    let world_config = WorldConfig {
+        seed,
+        ..settings.world.clone()
+    };
+    let known = spec.known(world)?;
+    let inner = ContingencyWorld::new(world, &spec, &world_config)?;
+    let mut cell = PerceivedCell::new(inner, world, perception, &settings.cell, seed)?;
+    let metadata = metadata(
+        slot.producer,
+        [
+            ("scenario", "line".to_string()),
+            ("episode", i.to_string()),
+            ("seed", seed.to_string()),
+            ("pack", json_text(&spec)),
+            ("world", json_text(&world_config)),
+            ("cell", json_text(&settings.cell)),
+            ("monitor", json_text(&settings.monitor)),
+            ("proposer", settings.proposer.clone()),
+            ("models", json_text(models)),
+            ("depth_unit_m", unbolt_datasets::DEPTH_UNIT_M.to_string()),
+        ],
+    );
+    let monitor = MonitorSpec {
+        world,
+        known: &known,
+        monitor: &settings.monitor,
+        proposer: &settings.proposer,
+        durations: &settings.durations,
+    };
+    let mut outcome = log_episode(
+        &monitor,
+        &mut cell,
+        &mut NoRuntimeChecks,
+        slot,
+        seed,
+        screws,
+        metadata,
+    )?;
+    outcome.perception = Some(cell.counts());
+    Ok(outcome)
+}

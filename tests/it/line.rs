@@ -1,0 +1,225 @@
+//! `unbolt run --scenario line`: the perceiving cell with smoke-trained vision and force models
+//! — what its logs hold is checked in image and signal space, and the same seed and models
+//! give the same bytes.
+
+#![allow(clippy::unwrap_used)]
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use base64::Engine as _;
+use unbolt_datasets::{Distribution, GenKinds, GenSpec, RgbImage};
+use unbolt_predicates::{
+    DataConfig, Device as BurnDevice, ExperimentConfig, Force, ForceConfig, TrainOptions, Vision,
+    VisionConfig, load, train_and_publish,
+};
+use unbolt_runtime::Perception;
+use unbolt_runtime::episode::{EpisodeRecord, read_episode};
+
+use crate::common::{ok, path, unbolt};
+
+/// A model store with a smoke-trained, published and promoted `vision` and `force` model,
+/// trained once per test binary.
+pub fn perception_models() -> &'static Path {
+    static STORE: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
+    let (_, models) = STORE.get_or_init(|| {
+        let tmp = tempfile::tempdir().unwrap();
+        let data = tmp.path().join("data");
+        let spec = GenSpec {
+            distribution: Distribution::Lab,
+            kinds: GenKinds::Both,
+            samples: 48,
+            seed: 11,
+            image_px: 64,
+            force_steps: 90,
+            ..GenSpec::default()
+        };
+        unbolt_sim::write_dataset(&data, &spec, &|_| {}).unwrap();
+        let models = tmp.path().join("models");
+        let data_cfg = DataConfig {
+            dataset: data.clone(),
+            ..DataConfig::default()
+        };
+        let mut vision = VisionConfig::parse(
+            "[model]\nwidth = 0.35\nhidden = 32\n[train]\nepochs = 2\nbatch_size = 8\n",
+            Path::new("line-vision.toml"),
+        )
+        .unwrap();
+        vision.data = data_cfg.clone();
+        vision.export.models = models.clone();
+        let mut force = ForceConfig::parse(
+            "[model]\npool = 3\nlstm_hidden = 16\nhidden = 16\n[train]\nepochs = 2\n\
+             batch_size = 8\n",
+            Path::new("line-force.toml"),
+        )
+        .unwrap();
+        force.data = data_cfg;
+        force.export.models = models.clone();
+        let device = BurnDevice::flex();
+        let options = TrainOptions::default();
+        train_and_publish::<Vision>(&vision, &tmp.path().join("rv"), &device, &options).unwrap();
+        train_and_publish::<Force>(&force, &tmp.path().join("rf"), &device, &options).unwrap();
+        (tmp, models)
+    });
+    models
+}
+
+fn run_line(out: &Path, seed: &str) -> String {
+    ok(&unbolt(&[
+        "run",
+        "--scenario",
+        "line",
+        "--models",
+        path(perception_models()),
+        "--episodes",
+        "3",
+        "--seed",
+        seed,
+        "--out",
+        path(out),
+    ]))
+}
+
+fn records(out: &Path, n: usize) -> Vec<EpisodeRecord> {
+    (0..n)
+        .map(|i| read_episode(&out.join(format!("episode-{i:04}.mcap"))).unwrap())
+        .collect()
+}
+
+#[test]
+fn line_episodes_log_frames_traces_and_readings_that_agree_with_what_was_simulated() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("line");
+    let stdout = run_line(&out, "4");
+    assert!(stdout.contains("3 episodes: goal reached in"), "{stdout}");
+    assert!(stdout.contains("perception:"), "{stdout}");
+    let b64 = base64::engine::general_purpose::STANDARD;
+    let models = perception_models();
+    let vision_dir = models.join("vision").join("v1");
+    let force_dir = models.join("force").join("v1");
+    let perception = Perception::load(&vision_dir, &force_dir).unwrap();
+    let (_, burn) = load::<Vision>(&vision_dir, &BurnDevice::flex()).unwrap();
+    let mut frames = 0;
+    let mut explorations = 0;
+    for record in records(&out, 3) {
+        let truth: Vec<_> = record.topic("/sim/truth").collect();
+        // Every frame decodes to the card's image size; the reading logged beside it is what
+        // the network gives on the decoded frame, and burn's decoding of the same frame agrees.
+        for v in record.topic("/perception/vision") {
+            let seq = v.data["color_sequence"].as_u64().unwrap() as u32;
+            let color = record
+                .topic("/camera/color")
+                .find(|m| m.sequence == seq)
+                .expect("the frame the reading names");
+            let png = b64.decode(color.data["data"].as_str().unwrap()).unwrap();
+            let rgb = RgbImage::from_png(&png).unwrap();
+            assert_eq!((rgb.width, rgb.height), (64, 64));
+            let depth = v.data["depth_sequence"].as_u64().map(|d| {
+                let m = record
+                    .topic("/camera/depth")
+                    .find(|m| m.sequence == d as u32)
+                    .unwrap();
+                let png = b64.decode(m.data["data"].as_str().unwrap()).unwrap();
+                unbolt_datasets::DepthImage::from_png(&png, unbolt_datasets::DEPTH_UNIT_M).unwrap()
+            });
+            let again = perception
+                .see(&rgb.pixels, depth.as_ref().map(|d| d.pixels.as_slice()))
+                .unwrap();
+            assert_eq!(
+                serde_json::to_value(again.pose).unwrap(),
+                v.data["pose"],
+                "the logged reading is the network's on the logged frame"
+            );
+            let theirs = burn
+                .predict_rgbd(&rgb.pixels, depth.as_ref().map(|d| d.pixels.as_slice()))
+                .unwrap();
+            assert!((theirs.pose.x_m - again.pose.x).abs() < 1e-5);
+            assert!((theirs.p_pattern - again.phi["pattern"]).abs() < 1e-5);
+            // The frame's truth is on record, and a head was rendered where it says: the
+            // frame is not uniform.
+            assert!(truth.iter().any(|t| t.data["of"] == "/camera/color"
+                && t.data["sequence"].as_u64() == Some(u64::from(seq))));
+            let (lo, hi) = rgb
+                .pixels
+                .iter()
+                .fold((255u8, 0u8), |(lo, hi), &p| (lo.min(p), hi.max(p)));
+            assert!(hi - lo > 40, "a flat frame ({lo}..{hi})");
+            frames += 1;
+        }
+        // Each exploration's trace is on /force/wrench, as long as the reading says, and the
+        // wrench is not constant: the sleeve touched something.
+        for f in record.topic("/perception/force") {
+            let first = f.data["first_wrench_sequence"].as_u64().unwrap() as u32;
+            let n = f.data["samples"].as_u64().unwrap() as u32;
+            let trace: Vec<f64> = record
+                .topic("/force/wrench")
+                .filter(|m| m.sequence >= first && m.sequence < first + n)
+                .map(|m| m.data["wrench"]["force"]["z"].as_f64().unwrap())
+                .collect();
+            assert_eq!(trace.len() as u32, n);
+            let spread = trace.iter().cloned().fold(f64::MIN, f64::max)
+                - trace.iter().cloned().fold(f64::MAX, f64::min);
+            assert!(spread > 0.5, "axial force spread {spread} N");
+            explorations += 1;
+        }
+        // An insertion captures the head exactly when the offset is within the sleeve's
+        // tolerance; a missed one is followed by a replan.
+        for ins in record.topic("/cell/insertion") {
+            let lateral = ins.data["lateral_m"].as_f64().unwrap();
+            let tilt = ins.data["tilt_rad"].as_f64().unwrap();
+            let within = lateral <= unbolt_datasets::ALIGNED_LATERAL_M
+                && tilt <= unbolt_datasets::ALIGNED_TILT_RAD;
+            assert_eq!(ins.data["captured"].as_bool().unwrap(), within);
+        }
+        let outcome = record.topic("/episode/outcome").next().unwrap();
+        let missed = record
+            .topic("/cell/insertion")
+            .filter(|m| m.data["captured"] == false)
+            .count();
+        if missed > 0 {
+            assert!(outcome.data["replans"].as_u64().unwrap() >= 1);
+        }
+        if outcome.data["success"] == true {
+            let last = record.topic("/cell/insertion").last().unwrap();
+            assert_eq!(last.data["captured"], true);
+        }
+        assert!(record.metadata["models"].contains("weights_sha256"));
+    }
+    assert!(frames >= 3, "{frames} frames");
+    let _ = explorations;
+}
+
+#[test]
+fn line_episodes_are_the_same_bytes_for_the_same_seed_and_models() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    run_line(&a, "9");
+    run_line(&b, "9");
+    for i in 0..3 {
+        let name = format!("episode-{i:04}.mcap");
+        assert!(
+            std::fs::read(a.join(&name)).unwrap() == std::fs::read(b.join(&name)).unwrap(),
+            "{name} differs"
+        );
+    }
+}
+
+#[test]
+fn a_store_without_the_models_is_refused_with_the_family_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = unbolt(&[
+        "run",
+        "--scenario",
+        "line",
+        "--models",
+        path(dir.path()),
+        "--out",
+        path(&dir.path().join("run")),
+    ]);
+    assert!(!out.status.success());
+    let err = crate::common::text(&out.stderr);
+    assert!(
+        err.contains("vision") && err.contains("no current version"),
+        "{err}"
+    );
+}
