@@ -104,8 +104,53 @@ fn main() -> ExitCode {
     match result {
         Ok(code) => code,
         Err(err) => {
-            eprintln!("error: {err:#}");
+            eprintln!("error: {}", one_line(&err));
             ExitCode::FAILURE
         }
+    }
+}
+
+/// An error and its causes on one line, `outer: inner: …`, each cause once: a library error
+/// that already quotes its source (`{path}: {source}`) is not followed by that source again,
+/// and line breaks inside a message become `; `.
+fn one_line(err: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in err.chain() {
+        let text = cause.to_string();
+        if out.contains(&text) {
+            continue;
+        }
+        if !out.is_empty() {
+            out.push_str(": ");
+        }
+        out.push_str(&text);
+    }
+    out.lines()
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::one_line;
+
+    #[derive(Debug, thiserror::Error)]
+    #[error("data/x.json: {source}")]
+    struct Quoting {
+        source: std::io::Error,
+    }
+
+    #[test]
+    fn each_cause_is_printed_once_on_one_line() {
+        let io = std::io::Error::new(std::io::ErrorKind::NotFound, "no such file");
+        let err = anyhow::Error::new(Quoting { source: io }).context("predicting force");
+        assert_eq!(
+            one_line(&err),
+            "predicting force: data/x.json: no such file"
+        );
+        let err = anyhow::anyhow!("first line\n  second line\n").context("loading");
+        assert_eq!(one_line(&err), "loading: first line; second line");
     }
 }

@@ -135,8 +135,14 @@ impl<B: CardBody> Card<B> {
     /// Reads the card of a model directory, checking its format and family.
     pub fn read(dir: &Path) -> Result<Self> {
         let path = dir.join(CARD_FILE);
-        let text = std::fs::read_to_string(&path).map_err(Error::io(&path))?;
-        parse_card(&path, &text)
+        let bytes = std::fs::read(&path).map_err(Error::io(&path))?;
+        Self::parse(&path, &bytes)
+    }
+
+    /// Parses the bytes of a `card.json` (`path` names it in errors), checking its format and
+    /// family as [`Card::read`] does.
+    pub fn parse(path: &Path, bytes: &[u8]) -> Result<Self> {
+        parse_card(path, card_text(path, bytes)?)
     }
 
     /// Reads the card and the weights of a model directory, checking the weights against the
@@ -185,24 +191,46 @@ impl<B: CardBody> Card<B> {
 /// Reads only the header of a model directory's card, whatever its family.
 pub fn read_header(dir: &Path) -> Result<CardHeader> {
     let path = dir.join(CARD_FILE);
-    let text = std::fs::read_to_string(&path).map_err(Error::io(&path))?;
-    let value = check_format(&path, &text)?;
-    serde_json::from_value(value["header"].clone()).map_err(|e| Error::Card {
-        path,
-        reason: format!("header: {e}"),
+    let bytes = std::fs::read(&path).map_err(Error::io(&path))?;
+    let text = card_text(&path, &bytes)?;
+    check_format(&path, text)?;
+    /// The header of a card of any family (the body is skipped, not checked).
+    #[derive(Deserialize)]
+    struct HeaderOnly {
+        header: CardHeader,
+        #[serde(rename = "body")]
+        _body: serde::de::IgnoredAny,
+    }
+    // Parsed from the text (not from the checked value) so that an error says where: serde
+    // names the line and column of the text, never of a value tree.
+    serde_json::from_str::<HeaderOnly>(text)
+        .map(|card| card.header)
+        .map_err(|e| Error::Card {
+            path,
+            reason: e.to_string(),
+        })
+}
+
+/// The card's bytes as text; bytes that are not UTF-8 are an error naming their offset.
+fn card_text<'a>(path: &Path, bytes: &'a [u8]) -> Result<&'a str> {
+    std::str::from_utf8(bytes).map_err(|e| Error::Card {
+        path: path.to_path_buf(),
+        reason: format!("not UTF-8 at byte {}", e.valid_up_to()),
     })
 }
 
 fn parse_card<B: CardBody>(path: &Path, text: &str) -> Result<Card<B>> {
     let value = check_format(path, text)?;
-    let kind = value["header"]["kind"].as_str().unwrap_or_default();
-    if kind != B::KIND.name() {
+    // A missing or malformed `kind` is left to the parser below, which says where.
+    if let Some(kind) = value["header"]["kind"].as_str()
+        && kind != B::KIND.name()
+    {
         return Err(Error::Card {
             path: path.to_path_buf(),
             reason: format!("a {kind} model, expected a {} model", B::KIND.name()),
         });
     }
-    serde_json::from_value(value).map_err(|e| Error::Card {
+    serde_json::from_str(text).map_err(|e| Error::Card {
         path: path.to_path_buf(),
         reason: e.to_string(),
     })
@@ -239,6 +267,7 @@ mod tests {
     use super::*;
 
     #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields)]
     struct Body {
         width: usize,
     }
@@ -293,5 +322,65 @@ mod tests {
         }
         std::fs::write(tmp.path().join(CARD_FILE), "{not json").unwrap();
         assert!(Card::<Body>::read(tmp.path()).is_err());
+    }
+
+    /// A valid card's JSON with `edit` applied to its value.
+    fn edited_card(edit: impl FnOnce(&mut serde_json::Value)) -> String {
+        let card = Card::new(
+            "force",
+            Body { width: 8 },
+            serde_json::json!({}),
+            serde_json::json!({}),
+            None,
+        );
+        let mut value: serde_json::Value = serde_json::from_str(&card.to_json().unwrap()).unwrap();
+        edit(&mut value);
+        serde_json::to_string_pretty(&value).unwrap()
+    }
+
+    #[test]
+    fn a_bad_field_is_named_with_its_line_and_column() {
+        let tmp = tempfile::tempdir().unwrap();
+        type Edit = Box<dyn FnOnce(&mut serde_json::Value)>;
+        let cases: [(&str, Edit, &str); 4] = [
+            (
+                "wrong type",
+                Box::new(|v| v["body"]["width"] = serde_json::json!("eight")),
+                "invalid type",
+            ),
+            (
+                "unknown key",
+                Box::new(|v| v["body"]["widht"] = serde_json::json!(8)),
+                "unknown field `widht`",
+            ),
+            (
+                "unknown header key",
+                Box::new(|v| v["header"]["familly"] = serde_json::json!("x")),
+                "unknown field `familly`",
+            ),
+            (
+                "missing kind",
+                Box::new(|v| {
+                    v["header"].as_object_mut().unwrap().remove("kind");
+                }),
+                "missing field `kind`",
+            ),
+        ];
+        for (what, edit, expect) in cases {
+            std::fs::write(tmp.path().join(CARD_FILE), edited_card(edit)).unwrap();
+            let err = Card::<Body>::read(tmp.path()).unwrap_err().to_string();
+            assert!(
+                err.contains("card.json") && err.contains(expect) && err.contains(" line "),
+                "{what}: {err}"
+            );
+            assert_eq!(err.lines().count(), 1, "{what}: {err}");
+        }
+        let header_typo = edited_card(|v| v["header"]["version"] = serde_json::json!(3));
+        std::fs::write(tmp.path().join(CARD_FILE), header_typo).unwrap();
+        let err = read_header(tmp.path()).unwrap_err().to_string();
+        assert!(
+            err.contains("card.json") && err.contains("invalid type") && err.contains(" column "),
+            "{err}"
+        );
     }
 }

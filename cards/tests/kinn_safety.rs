@@ -4,14 +4,15 @@
 // Helpers outside #[test] functions unwrap too: a failed unwrap is a failed test.
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
 use std::path::Path;
 
+use common::card;
 use unbolt_cards::Error;
 use unbolt_cards::kinn::{
-    AngleHead, ArchitectureCard, Encoder, FrameKind, Head, InputCard, KinnCard, KinnSolver,
-    MlpSpec, Normalisation, OrientationInput, OutputCard, PACK_OBSTACLE, PackScene, Scenario,
-    TargetFrame, evaluate_dc_base, evaluate_wbc, footprint_corners, polygon_distance,
-    refine_options, search_dc_base,
+    KinnCard, KinnSolver, PACK_OBSTACLE, PackScene, Scenario, evaluate_dc_base, evaluate_wbc,
+    footprint_corners, polygon_distance, refine_options, search_dc_base,
 };
 use unbolt_kinematics::{
     MIR100_FOOTPRINT_M, Robot, Tolerance, VerifyOptions, Violation, base_clearance, verify,
@@ -159,59 +160,6 @@ fn solver(scenario: Scenario, scene: &PackScene, robot: &Robot) -> KinnSolver {
     KinnSolver::from_card(&card, Path::new("card.json")).unwrap()
 }
 
-fn card(scenario: Scenario, scene: &PackScene, robot: &Robot) -> KinnCard {
-    let head = Head::for_scenario(scenario, robot, AngleHead::Sincos, None);
-    let frame = TargetFrame::new(FrameKind::World, robot);
-    let mut encoder = Encoder {
-        orientation: OrientationInput::SixD,
-        flag: scenario.flag(),
-        frame,
-        wrist_centre: false,
-        normalisation: Normalisation {
-            offset: Vec::new(),
-            scale: Vec::new(),
-        },
-    };
-    let width = encoder.width();
-    encoder.normalisation = Normalisation {
-        offset: vec![0.0; width],
-        scale: vec![1.0; width],
-    };
-    let spec = MlpSpec {
-        inputs: width,
-        hidden: vec![4],
-        outputs: head.outputs,
-        activation: unbolt_cards::kinn::Activation::Relu,
-    };
-    KinnCard {
-        scenario,
-        paper_label: scenario.paper_label().into(),
-        architecture: ArchitectureCard {
-            kind: "mlp".into(),
-            parameters: spec.parameter_count(),
-            spec,
-            layers: String::new(),
-        },
-        input: InputCard {
-            orientation: encoder.orientation,
-            frame: FrameKind::World,
-            wrist_centre: false,
-            features: encoder.feature_names(),
-            flag: encoder.flag,
-            normalisation: encoder.normalisation.clone(),
-            definition: String::new(),
-        },
-        output: OutputCard {
-            head,
-            produces: String::new(),
-            definition: String::new(),
-        },
-        robot: robot.description(),
-        scene: Some(scene.clone()),
-        work_cell: Some(scene.work_cell()),
-    }
-}
-
 #[test]
 fn cards_of_another_robot_or_without_a_work_cell_are_refused() {
     let scene = PackScene::default();
@@ -247,6 +195,16 @@ fn cards_of_another_robot_or_without_a_work_cell_are_refused() {
     let msg = KinnSolver::from_card(&old, path).unwrap_err().to_string();
     assert!(
         msg.contains("card.json") && msg.contains("work_cell"),
+        "{msg}"
+    );
+
+    // A normalisation shorter than the inputs names both of its lengths.
+    let mut short = good.clone();
+    short.input.normalisation.scale.pop();
+    let msg = KinnSolver::from_card(&short, path).unwrap_err().to_string();
+    let width = good.architecture.spec.inputs;
+    assert!(
+        msg.contains(&format!("{width} offsets, {} scales", width - 1)),
         "{msg}"
     );
 

@@ -7,6 +7,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use arrow::array::RecordBatch;
 use rayon::prelude::*;
 use unbolt_store::{FileLock, sha256_file, sha256_hex, write_atomic};
 
@@ -364,6 +365,33 @@ fn write_file<S: DatasetSample>(
     })
 }
 
+/// Removes what an interrupted writer left in `dir` (the caller holds the dataset's lock, so
+/// no writer is alive): temporary files of atomic writes (`.<name>.<pid>.<n>.tmp`) and data
+/// files written but never committed to the manifest. Readers never see either, and a
+/// writer that resumes then writes the file names an uninterrupted one would.
+fn remove_leftovers(dir: &Path, manifest: &Manifest) -> Result<()> {
+    let listed: HashSet<&str> = manifest.files.iter().map(|f| f.path.as_str()).collect();
+    let is_data_file = |name: &str| {
+        [SampleKind::Vision, SampleKind::Force].iter().any(|k| {
+            name.strip_prefix(k.name())
+                .and_then(|rest| rest.strip_prefix('-'))
+                .and_then(|rest| rest.strip_suffix(".parquet"))
+                .is_some_and(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()))
+        })
+    };
+    for entry in fs::read_dir(dir).map_err(Error::io(dir))? {
+        let entry = entry.map_err(Error::io(dir))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let temporary = name.starts_with('.') && name.ends_with(".tmp");
+        if temporary || (is_data_file(&name) && !listed.contains(name.as_str())) {
+            let path = entry.path();
+            fs::remove_file(&path).map_err(Error::io(&path))?;
+            tracing::info!(file = %path.display(), "removed what an interrupted writer left");
+        }
+    }
+    Ok(())
+}
+
 /// Fills a dataset directory from a generation request: implemented by the simulator, so
 /// that crates reading datasets need not depend on it.
 pub trait Generator: Sync {
@@ -397,14 +425,14 @@ impl DatasetWriter {
                 path: dir.to_path_buf(),
             });
         }
-        Ok(writer.with_manifest(Manifest::new(dataset_name(dir))))
+        writer.with_manifest(Manifest::new(dataset_name(dir)))
     }
 
     /// Opens the dataset in `dir` to add files to it.
     pub fn append(dir: &Path) -> Result<Self> {
         let writer = Self::lock(dir)?;
         let manifest = Manifest::read(dir)?;
-        Ok(writer.with_manifest(manifest))
+        writer.with_manifest(manifest)
     }
 
     /// Opens the dataset in `dir`, or starts one if there is none.
@@ -415,7 +443,7 @@ impl DatasetWriter {
         } else {
             Manifest::new(dataset_name(dir))
         };
-        Ok(writer.with_manifest(manifest))
+        writer.with_manifest(manifest)
     }
 
     fn lock(dir: &Path) -> Result<Self> {
@@ -428,9 +456,10 @@ impl DatasetWriter {
         })
     }
 
-    fn with_manifest(mut self, manifest: Manifest) -> Self {
+    fn with_manifest(mut self, manifest: Manifest) -> Result<Self> {
+        remove_leftovers(&self.dir, &manifest)?;
         self.manifest = manifest;
-        self
+        Ok(self)
     }
 
     /// The dataset directory.
@@ -570,7 +599,9 @@ pub fn verify_dataset(dir: &Path) -> Result<Manifest> {
 fn load_file<S: DatasetSample>(dir: &Path, entry: &ManifestFile) -> Result<Vec<S>> {
     let path = verify_file(dir, entry)?;
     let batches = table::read_batches(&path, S::KIND)?;
-    let mut samples = Vec::with_capacity(entry.rows as usize);
+    // Sized by what the file holds, not by the manifest's claim (a damaged manifest's row
+    // count would be an allocation failure before the row-count check could name the file).
+    let mut samples = Vec::with_capacity(batches.iter().map(RecordBatch::num_rows).sum());
     for batch in &batches {
         let row0 = samples.len();
         samples.extend(S::from_batch(&path, batch, row0)?);
@@ -766,5 +797,60 @@ impl<S: DatasetSample> SampleSet<S> {
     /// The dataset directory (`None` for in-memory sets).
     pub fn dir(&self) -> Option<&Path> {
         self.data.dir.as_deref()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_writer_removes_what_an_interrupted_writer_left() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path();
+        let mut m = Manifest::new("set");
+        m.files.push(ManifestFile {
+            path: "force-00001.parquet".to_string(),
+            kind: SampleKind::Force,
+            rows: 0,
+            bytes: 4,
+            sha256: "0".repeat(64),
+            source: "relabel".to_string(),
+            source_runs: vec![],
+            splits: SplitCounts::default(),
+            generator: None,
+        });
+        m.write(dir).unwrap();
+        for name in [
+            "force-00001.parquet",
+            "force-00002.parquet",
+            "vision-00007.parquet",
+            ".force-00003.parquet.41.0.tmp",
+            ".manifest.json.41.1.tmp",
+            "notes.txt",
+            "force-final.parquet",
+        ] {
+            fs::write(dir.join(name), b"data").unwrap();
+        }
+        let writer = DatasetWriter::open_or_create(dir).unwrap();
+        let mut left: Vec<String> = fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        left.sort();
+        assert_eq!(
+            left,
+            [
+                ".lock",
+                "force-00001.parquet",
+                "force-final.parquet",
+                "manifest.json",
+                "notes.txt"
+            ]
+        );
+        assert_eq!(
+            next_file_number(dir, writer.manifest(), SampleKind::Force).unwrap(),
+            2
+        );
     }
 }

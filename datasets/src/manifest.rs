@@ -32,9 +32,14 @@ pub struct SplitCounts {
 }
 
 impl SplitCounts {
-    /// All rows.
+    /// All rows (`u64::MAX` where the counts overflow: a damaged manifest's, which
+    /// [`Manifest::read`] refuses).
     pub fn total(&self) -> u64 {
-        self.train + self.val + self.test
+        self.checked_total().unwrap_or(u64::MAX)
+    }
+
+    fn checked_total(&self) -> Option<u64> {
+        self.train.checked_add(self.val)?.checked_add(self.test)
     }
 }
 
@@ -205,12 +210,20 @@ impl Manifest {
             if !seen.insert(f.path.as_str()) {
                 return Err(corrupt(format!("file `{}` is listed twice", f.path)));
             }
-            if f.splits.total() != f.rows {
+            if f.splits.checked_total() != Some(f.rows) {
                 return Err(corrupt(format!(
                     "file `{}`: split counts add up to {}, rows are {}",
                     f.path,
                     f.splits.total(),
                     f.rows
+                )));
+            }
+            if let Some(g) = f.generator
+                && g.first_index.checked_add(g.count).is_none()
+            {
+                return Err(corrupt(format!(
+                    "file `{}`: generator indices {} + {} overflow",
+                    f.path, g.first_index, g.count
                 )));
             }
             if f.sha256.len() != 64 || !f.sha256.bytes().all(|b| b.is_ascii_hexdigit()) {
@@ -245,18 +258,19 @@ impl Manifest {
         self.files.iter().filter(move |f| f.kind == kind)
     }
 
-    /// Total rows of one kind.
+    /// Total rows of one kind (saturating: a count a manifest cannot really hold).
     pub fn rows(&self, kind: SampleKind) -> u64 {
-        self.files_of(kind).map(|f| f.rows).sum()
+        self.files_of(kind)
+            .fold(0u64, |acc, f| acc.saturating_add(f.rows))
     }
 
     /// Rows per split of one kind.
     pub fn split_counts(&self, kind: SampleKind) -> SplitCounts {
         self.files_of(kind)
             .fold(SplitCounts::default(), |acc, f| SplitCounts {
-                train: acc.train + f.splits.train,
-                val: acc.val + f.splits.val,
-                test: acc.test + f.splits.test,
+                train: acc.train.saturating_add(f.splits.train),
+                val: acc.val.saturating_add(f.splits.val),
+                test: acc.test.saturating_add(f.splits.test),
             })
     }
 
@@ -265,7 +279,7 @@ impl Manifest {
         self.files_of(kind)
             .filter_map(|f| f.generator)
             .filter(|g| g.distribution == distribution && g.seed == seed)
-            .map(|g| g.first_index + g.count)
+            .map(|g| g.first_index.saturating_add(g.count))
             .max()
             .unwrap_or(0)
     }
@@ -309,5 +323,162 @@ mod tests {
         m.files[0].path = "../x.parquet".to_string();
         let err = Manifest::from_bytes(Path::new("m.json"), &m.to_json()).unwrap_err();
         assert!(err.to_string().contains("m.json"), "{err}");
+    }
+
+    /// A manifest of two files, as `unbolt gen` writes one.
+    fn two_file_manifest() -> Manifest {
+        let mut m = Manifest::new("lab");
+        for (k, kind) in [SampleKind::Vision, SampleKind::Force]
+            .into_iter()
+            .enumerate()
+        {
+            m.files.push(ManifestFile {
+                path: format!("{}-00001.parquet", kind.name()),
+                kind,
+                rows: 5,
+                bytes: 4096 + k as u64,
+                sha256: "ab".repeat(32),
+                source: "synthetic:lab".to_string(),
+                source_runs: vec!["run-1".to_string()],
+                splits: SplitCounts {
+                    train: 3,
+                    val: 1,
+                    test: 1,
+                },
+                generator: Some(GeneratorBlock {
+                    distribution: Distribution::Lab,
+                    seed: 7,
+                    first_index: 0,
+                    count: 5,
+                }),
+            });
+        }
+        m.generator_settings = Some(GeneratorSettings {
+            simulator: "unbolt-sim/2".to_string(),
+            image_px: 96,
+            depth: true,
+            depth_unit_m: Some(1e-4),
+            force_steps: 300,
+            splits: SplitFractions::default(),
+        });
+        m.revision = 2;
+        m
+    }
+
+    #[test]
+    fn counts_that_overflow_are_refused_naming_the_file() {
+        let mut m = two_file_manifest();
+        m.files[0].splits.train = u64::MAX;
+        m.files[0].rows = 4;
+        let err = Manifest::from_bytes(Path::new("m.json"), &m.to_json()).unwrap_err();
+        assert!(
+            err.to_string().contains("vision-00001.parquet") && err.to_string().contains("split"),
+            "{err}"
+        );
+        let mut m = two_file_manifest();
+        m.files[1].generator = Some(GeneratorBlock {
+            distribution: Distribution::Lab,
+            seed: 7,
+            first_index: u64::MAX,
+            count: 5,
+        });
+        let err = Manifest::from_bytes(Path::new("m.json"), &m.to_json()).unwrap_err();
+        assert!(
+            err.to_string().contains("force-00001.parquet") && err.to_string().contains("overflow"),
+            "{err}"
+        );
+        // The accessors saturate instead of overflowing on a manifest built in code.
+        let mut m = two_file_manifest();
+        m.files[0].rows = u64::MAX;
+        m.files.push(m.files[0].clone());
+        assert_eq!(m.rows(SampleKind::Vision), u64::MAX);
+        m.files[0].splits.train = u64::MAX;
+        assert_eq!(m.split_counts(SampleKind::Vision).train, u64::MAX);
+    }
+
+    /// One byte-level edit of a file.
+    #[derive(Debug, Clone)]
+    enum Mutation {
+        Flip { at: usize, bit: u8 },
+        Truncate { at: usize },
+        Insert { at: usize, byte: u8 },
+        Delete { at: usize, len: usize },
+    }
+
+    fn mutation() -> impl proptest::strategy::Strategy<Value = Mutation> {
+        use proptest::prelude::*;
+        prop_oneof![
+            (any::<usize>(), 0u8..8).prop_map(|(at, bit)| Mutation::Flip { at, bit }),
+            any::<usize>().prop_map(|at| Mutation::Truncate { at }),
+            // Mostly bytes that mean something to JSON.
+            (
+                any::<usize>(),
+                prop_oneof![
+                    Just(b'"'),
+                    Just(b'9'),
+                    Just(b'-'),
+                    Just(b','),
+                    Just(b'}'),
+                    Just(b'['),
+                    any::<u8>()
+                ]
+            )
+                .prop_map(|(at, byte)| Mutation::Insert { at, byte }),
+            (any::<usize>(), 1usize..16).prop_map(|(at, len)| Mutation::Delete { at, len }),
+        ]
+    }
+
+    fn apply(bytes: &mut Vec<u8>, m: &Mutation) {
+        let n = bytes.len();
+        match *m {
+            Mutation::Flip { at, bit } if n > 0 => bytes[at % n] ^= 1 << bit,
+            Mutation::Truncate { at } => bytes.truncate(at % (n + 1)),
+            Mutation::Insert { at, byte } => bytes.insert(at % (n + 1), byte),
+            Mutation::Delete { at, len } if n > 0 => {
+                let start = at % n;
+                bytes.drain(start..(start + len).min(n));
+            }
+            _ => {}
+        }
+    }
+
+    /// Cases per run: `PROPTEST_CASES` when set, else 10 000 (well under a second).
+    fn cases() -> u32 {
+        std::env::var("PROPTEST_CASES")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(10_000)
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(cases()))]
+
+        /// Byte mutations (flip, truncate, insert, delete) of a valid manifest read back as a
+        /// manifest or as an error naming the file, never a panic; what reads back is usable.
+        /// The long run: `PROPTEST_CASES=1000000 cargo test --release -p unbolt-datasets
+        /// manifest_mutations`.
+        #[test]
+        fn manifest_mutations_never_panic(
+            edits in proptest::collection::vec(mutation(), 1..5)
+        ) {
+            let mut bytes = two_file_manifest().to_json();
+            for e in &edits {
+                apply(&mut bytes, e);
+            }
+            match Manifest::from_bytes(Path::new("data/lab/manifest.json"), &bytes) {
+                Ok(m) => {
+                    for kind in [SampleKind::Vision, SampleKind::Force] {
+                        let _ = (m.rows(kind), m.split_counts(kind).total());
+                        let _ = m.next_index(kind, Distribution::Lab, 7);
+                    }
+                    let _ = m.sha256();
+                }
+                Err(e) => {
+                    let msg = e.to_string();
+                    proptest::prop_assert!(msg.starts_with("data/lab/manifest.json: "), "{}", msg);
+                    proptest::prop_assert_eq!(msg.lines().count(), 1, "{}", msg);
+                }
+            }
+        }
     }
 }

@@ -170,7 +170,7 @@ impl Fig8Config {
         let text = std::fs::read_to_string(path).map_err(Error::io(path))?;
         let cfg: Fig8Config = toml::from_str(&text).map_err(|e| Error::Config {
             path: path.to_path_buf(),
-            reason: e.to_string(),
+            reason: unbolt_store::describe_at(&text, e.span(), e.message()),
         })?;
         if cfg.scenarios.is_empty() {
             return Err(Error::InvalidValue {

@@ -207,7 +207,7 @@ impl KinnConfig {
     pub fn from_toml(text: &str, path: &Path) -> Result<Self> {
         let cfg: KinnConfig = toml::from_str(text).map_err(|e| Error::Config {
             path: path.to_path_buf(),
-            reason: e.to_string(),
+            reason: unbolt_store::describe_at(text, e.span(), e.message()),
         })?;
         cfg.validate(path)?;
         Ok(cfg)

@@ -429,9 +429,9 @@ pub trait ExperimentConfig: Serialize + for<'de> Deserialize<'de> + Sized {
 
     /// Parses config text (`path` names it in errors).
     fn parse(text: &str, path: &Path) -> Result<Self> {
-        let config: Self = toml::from_str(text).map_err(|source| Error::ConfigSyntax {
+        let config: Self = toml::from_str(text).map_err(|e| Error::ConfigSyntax {
             path: path.to_path_buf(),
-            source,
+            reason: unbolt_store::describe_at(text, e.span(), e.message()),
         })?;
         config.validate().map_err(|e| e.in_file(path))?;
         Ok(config)

@@ -1,6 +1,6 @@
 //! Opening (or first generating) the dataset a config names, and cutting it into splits.
 
-use unbolt_datasets::{DatasetSample, Generator, Manifest, SampleSet, Split};
+use unbolt_datasets::{DatasetSample, GenSpec, Generator, Manifest, SampleSet, Split};
 
 use crate::config::DataConfig;
 use crate::error::{Error, Result};
@@ -17,19 +17,39 @@ pub(crate) struct Splits<S> {
 }
 
 /// Opens the samples of kind `S` of `cfg.dataset`, generating the dataset first with
-/// `cfg.generate` and `generator` if it does not exist yet.
+/// `cfg.generate` and `generator` if it does not exist yet (or completing it if an interrupted
+/// run left it short).
 pub(crate) fn open_dataset<S: DatasetSample>(
     cfg: &DataConfig,
     generator: Option<&dyn Generator>,
 ) -> Result<SampleSet<S>> {
-    if !Manifest::exists(&cfg.dataset)
-        && let Some(spec) = &cfg.generate
+    // A dataset the config generates is made when missing, and completed when a killed run
+    // left fewer samples than the config asks for (the generator resumes it); any other
+    // dataset in its place is used as it is.
+    let incomplete = |spec: &GenSpec| {
+        Manifest::read(&cfg.dataset).is_ok_and(|m| {
+            spec.kinds
+                .kinds()
+                .iter()
+                .any(|&k| m.next_index(k, spec.distribution, spec.seed) < spec.samples)
+        })
+    };
+    if let Some(spec) = &cfg.generate
+        && (!Manifest::exists(&cfg.dataset) || incomplete(spec))
     {
         let generator = generator.ok_or_else(|| Error::NoGenerator {
             path: cfg.dataset.clone(),
         })?;
         tracing::info!(dataset = %cfg.dataset.display(), samples = spec.samples, "generating");
-        generator.generate(&cfg.dataset, spec, &|_| {})?;
+        match generator.generate(&cfg.dataset, spec, &|_| {}) {
+            Ok(_) => {}
+            Err(unbolt_datasets::Error::Exists { .. }) => tracing::warn!(
+                dataset = %cfg.dataset.display(),
+                "holds fewer samples than [data.generate] asks for, from another request; \
+                 using it as it is"
+            ),
+            Err(e) => return Err(e.into()),
+        }
     }
     Ok(SampleSet::<S>::open(&cfg.dataset)?)
 }

@@ -27,13 +27,14 @@ pub enum Error {
         /// The underlying error.
         source: std::io::Error,
     },
-    /// A configuration file does not parse or names an unknown key.
-    #[error("{}: {source}", path.display())]
+    /// A configuration file does not parse, names an unknown key or holds a value of the
+    /// wrong type.
+    #[error("{}: {reason}", path.display())]
     ConfigSyntax {
         /// The configuration file.
         path: PathBuf,
-        /// What the parser said (it names the key and line).
-        source: toml::de::Error,
+        /// Where and what the parser said, on one line (`line 3, column 1: unknown field …`).
+        reason: String,
     },
     /// A config, summary or card could not be written as TOML or JSON.
     #[error("serialising {what}: {source}")]

@@ -66,9 +66,13 @@ pub(crate) fn safetensors_bytes<M: Module>(net: &M) -> Result<Vec<u8>> {
 /// Loads PyTorch-layout weights (the bytes of `path`) into `net`, whose architecture must
 /// match: every tensor of the network must be in the file, with its shape.
 pub(crate) fn load_safetensors<M: Module>(mut net: M, bytes: Vec<u8>, path: &Path) -> Result<M> {
+    // burn's own checks would fail with a debug dump (and a hint about its API): take its
+    // structured result instead and say in words which tensors are missing or misshapen.
     let mut store = SafetensorsStore::from_bytes(Some(bytes))
         .with_from_adapter(PyTorchToBurnAdapter)
-        .skip_enum_variants(true);
+        .skip_enum_variants(true)
+        .validate(false)
+        .allow_partial(true);
     let result = net
         .load_from(&mut store)
         .map_err(|source| Error::LoadWeights {
@@ -78,12 +82,37 @@ pub(crate) fn load_safetensors<M: Module>(mut net: M, bytes: Vec<u8>, path: &Pat
     if !result.missing.is_empty() || !result.errors.is_empty() {
         return Err(Error::WeightsMismatch {
             path: path.to_path_buf(),
-            reason: format!(
-                "missing {:?}, errors {:?}",
-                result.missing.iter().map(|(n, _)| n).collect::<Vec<_>>(),
-                result.errors
-            ),
+            reason: mismatch_reason(&result),
         });
     }
     Ok(net)
+}
+
+/// The missing tensors and the tensors that do not fit, in one line.
+fn mismatch_reason(result: &burn::store::ApplyResult) -> String {
+    let mut parts = Vec::new();
+    if !result.missing.is_empty() {
+        let names: Vec<String> = result
+            .missing
+            .iter()
+            .map(|(name, _)| format!("`{name}`"))
+            .collect();
+        parts.push(format!("no tensor {}", names.join(", ")));
+    }
+    for e in &result.errors {
+        parts.push(match e {
+            burn::store::ApplyError::ShapeMismatch {
+                path,
+                expected,
+                found,
+            } => format!(
+                "tensor `{path}` has shape {:?}, the network expects {:?} (linear weights as \
+                 [in, out])",
+                found.as_slice(),
+                expected.as_slice()
+            ),
+            other => other.to_string(),
+        });
+    }
+    parts.join("; ")
 }

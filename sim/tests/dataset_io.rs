@@ -225,3 +225,69 @@ fn writers_refuse_non_finite_labels() {
         Err(Error::NoSuchKind { .. })
     ));
 }
+
+/// Every file of a dataset directory but its lock (which records its holder), with its bytes.
+fn files(dir: &Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    fs::read_dir(dir)
+        .expect("the dataset directory lists")
+        .map(|e| e.expect("a directory entry reads"))
+        .filter(|e| e.file_name() != ".lock")
+        .map(|e| {
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                fs::read(e.path()).expect("a dataset file reads"),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn an_interrupted_generation_run_again_writes_what_an_uninterrupted_one_writes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (whole, cut) = (tmp.path().join("whole"), tmp.path().join("cut"));
+    let full = write(&whole, 12);
+    write(&cut, 12);
+    // What a kill after the third file's rename, before its manifest, leaves: the manifest of
+    // two files, the third file under its final name and a temporary file of the next write.
+    let mut two = full.clone();
+    two.files.truncate(2);
+    two.revision = 2;
+    two.write(&cut).unwrap();
+    fs::write(cut.join(".vision-00003.parquet.999.0.tmp"), b"half a file").unwrap();
+    let resumed = write(&cut, 12);
+    assert_eq!(resumed, full);
+    assert_eq!(files(&cut), files(&whole));
+    // Run again when finished: nothing changes.
+    let again = write(&cut, 12);
+    assert_eq!(again, full);
+    assert_eq!(files(&cut), files(&whole));
+    // Another request over it is refused, and leaves it as it was.
+    for other in [
+        spec(13),
+        GenSpec {
+            seed: 12,
+            ..spec(12)
+        },
+        GenSpec {
+            rows_per_file: 4,
+            ..spec(12)
+        },
+        GenSpec {
+            kinds: GenKinds::Force,
+            ..spec(12)
+        },
+        GenSpec {
+            image_px: 32,
+            ..spec(12)
+        },
+    ] {
+        assert!(
+            matches!(
+                write_dataset(&cut, &other, &|_| {}),
+                Err(Error::Exists { .. })
+            ),
+            "{other:?}"
+        );
+        assert_eq!(files(&cut), files(&whole));
+    }
+}

@@ -24,12 +24,18 @@ pub type PoseRow = (u64, Result<Pose, String>);
 /// Reads target poses from a CSV with header `x,y,z,roll,pitch,yaw` (any column order, extra
 /// columns ignored); a malformed row is kept with its reason, never dropped.
 pub fn read_pose_rows(path: &Path) -> Result<Vec<PoseRow>> {
+    let file =
+        std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?;
+    pose_rows_from(path, file)
+}
+
+/// [`read_pose_rows`] on any reader (`path` names it in errors).
+fn pose_rows_from(path: &Path, input: impl std::io::Read) -> Result<Vec<PoseRow>> {
     const COLUMNS: [&str; 6] = ["x", "y", "z", "roll", "pitch", "yaw"];
     let mut reader = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .flexible(true)
-        .from_path(path)
-        .with_context(|| format!("{}: cannot open", path.display()))?;
+        .from_reader(input);
     let headers = reader
         .headers()
         .with_context(|| format!("{}: cannot read the header", path.display()))?
@@ -41,7 +47,12 @@ pub fn read_pose_rows(path: &Path) -> Result<Vec<PoseRow>> {
                 format!(
                     "{}: header lacks column {c:?} (expected x,y,z,roll,pitch,yaw; found {})",
                     path.display(),
-                    headers.iter().collect::<Vec<_>>().join(",")
+                    // Escaped: a quoted name may hold a line break, the error stays one line.
+                    headers
+                        .iter()
+                        .map(|h| h.escape_debug().to_string())
+                        .collect::<Vec<_>>()
+                        .join(",")
                 )
             })
         })
@@ -77,4 +88,123 @@ pub fn read_pose_rows(path: &Path) -> Result<Vec<PoseRow>> {
         ));
     }
     Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const VALID: &str = "x,y,z,roll,pitch,yaw\n0.5,0.1,0.4,3.14,0,0\n0.6,-0.1,0.3,0,0.2,1\n";
+
+    #[test]
+    fn rows_keep_their_lines_and_reasons() {
+        let text = format!("{VALID}0.1,NaN,0,0,0,0\n\"0.1,0\n");
+        let rows = pose_rows_from(Path::new("p.csv"), text.as_bytes()).unwrap();
+        assert_eq!(rows.len(), 4);
+        assert_eq!(rows[0].0, 2);
+        assert!(rows[0].1.is_ok() && rows[1].1.is_ok());
+        assert_eq!(rows[2].0, 4);
+        assert!(rows[2].1.as_ref().unwrap_err().contains("column y"));
+        let err = pose_rows_from(Path::new("p.csv"), &b"x,y,z\n1,2,3\n"[..]).unwrap_err();
+        assert!(format!("{err:#}").contains("p.csv") && format!("{err:#}").contains("roll"));
+    }
+
+    /// Found by `pose_csv_mutations_never_panic`: a quote that opens in the header and closes
+    /// rows later made the "header lacks column" error span several lines.
+    #[test]
+    fn a_header_name_with_a_line_break_is_named_on_one_line() {
+        let text = "x,y,z,roll,pitch,\"ya\nw\"\n0.5,0.1,0.4,3.14,0,0\n";
+        let err = pose_rows_from(Path::new("p.csv"), text.as_bytes()).unwrap_err();
+        let msg = format!("{err:#}");
+        assert_eq!(msg.lines().count(), 1, "{msg}");
+        assert!(
+            msg.contains("lacks column \"yaw\"") && msg.contains("ya\\nw"),
+            "{msg}"
+        );
+    }
+
+    /// One byte-level edit of a file.
+    #[derive(Debug, Clone)]
+    enum Mutation {
+        Flip { at: usize, bit: u8 },
+        Truncate { at: usize },
+        Insert { at: usize, byte: u8 },
+        Delete { at: usize, len: usize },
+    }
+
+    fn mutation() -> impl proptest::strategy::Strategy<Value = Mutation> {
+        use proptest::prelude::*;
+        prop_oneof![
+            (any::<usize>(), 0u8..8).prop_map(|(at, bit)| Mutation::Flip { at, bit }),
+            any::<usize>().prop_map(|at| Mutation::Truncate { at }),
+            // Mostly bytes that mean something to CSV.
+            (
+                any::<usize>(),
+                prop_oneof![
+                    Just(b'"'),
+                    Just(b','),
+                    Just(b'\n'),
+                    Just(b'\r'),
+                    Just(b'e'),
+                    any::<u8>()
+                ]
+            )
+                .prop_map(|(at, byte)| Mutation::Insert { at, byte }),
+            (any::<usize>(), 1usize..8).prop_map(|(at, len)| Mutation::Delete { at, len }),
+        ]
+    }
+
+    fn apply(bytes: &mut Vec<u8>, m: &Mutation) {
+        let n = bytes.len();
+        match *m {
+            Mutation::Flip { at, bit } if n > 0 => bytes[at % n] ^= 1 << bit,
+            Mutation::Truncate { at } => bytes.truncate(at % (n + 1)),
+            Mutation::Insert { at, byte } => bytes.insert(at % (n + 1), byte),
+            Mutation::Delete { at, len } if n > 0 => {
+                let start = at % n;
+                bytes.drain(start..(start + len).min(n));
+            }
+            _ => {}
+        }
+    }
+
+    /// Cases per run: `PROPTEST_CASES` when set, else 10 000 (about a second).
+    fn cases() -> u32 {
+        std::env::var("PROPTEST_CASES")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(10_000)
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(cases()))]
+
+        /// Byte mutations (flip, truncate, insert, delete) of a valid pose CSV give rows (each
+        /// a pose or a reason, on a line of the file) or an error naming the file, never a
+        /// panic. The long run: `PROPTEST_CASES=1000000 cargo test --release -p unbolt
+        /// --bin unbolt pose_csv_mutations`.
+        #[test]
+        fn pose_csv_mutations_never_panic(edits in proptest::collection::vec(mutation(), 1..5)) {
+            let mut bytes = VALID.as_bytes().to_vec();
+            for e in &edits {
+                apply(&mut bytes, e);
+            }
+            let lines = bytes.iter().filter(|&&b| b == b'\n' || b == b'\r').count() as u64 + 1;
+            match pose_rows_from(Path::new("poses.csv"), &bytes[..]) {
+                Ok(rows) => {
+                    for (line, row) in rows {
+                        proptest::prop_assert!((1..=lines).contains(&line), "line {}", line);
+                        if let Err(reason) = row {
+                            proptest::prop_assert_eq!(reason.lines().count(), 1, "{}", reason);
+                        }
+                    }
+                }
+                Err(e) => {
+                    let msg = format!("{e:#}");
+                    proptest::prop_assert!(msg.starts_with("poses.csv: "), "{}", msg);
+                    proptest::prop_assert_eq!(msg.lines().count(), 1, "{}", msg);
+                }
+            }
+        }
+    }
 }

@@ -54,8 +54,13 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
         Some(path) => {
             let text = std::fs::read_to_string(path)
                 .with_context(|| format!("reading {}", path.display()))?;
-            toml::from_str::<ContingencyRun>(&text)
-                .with_context(|| format!("{}: not valid run settings", path.display()))?
+            toml::from_str::<ContingencyRun>(&text).map_err(|e| {
+                anyhow::anyhow!(
+                    "{}: not valid run settings: {}",
+                    path.display(),
+                    unbolt_store::describe_at(&text, e.span(), e.message())
+                )
+            })?
         }
         None => ContingencyRun::default(),
     };

@@ -4,7 +4,8 @@
 //! ([`RunDir`]), the model store with its `current` alias, promotion log and rollback
 //! ([`ModelStore`]), the seed streams every random choice derives from ([`seed`]), the
 //! [`Producer`] stamp (crate version + git commit) that every artefact records, and the
-//! benchmarks' step timing ([`time_steps`]).
+//! benchmarks' step timing ([`time_steps`]), and the one-line position of a parser's error
+//! in a text file ([`describe_at`]).
 //!
 //! Nothing here is heavy: serde, sha2 and the standard library.
 
@@ -12,6 +13,7 @@ mod atomic;
 mod error;
 mod lock;
 mod models;
+mod position;
 mod producer;
 mod run;
 pub mod seed;
@@ -22,6 +24,7 @@ pub use atomic::{sha256_file, sha256_hex, sync_dir, write_atomic};
 pub use error::{Error, Result};
 pub use lock::FileLock;
 pub use models::{ModelStore, NewModelVersion, PROMOTION_LOG, PromotionRecord};
+pub use position::{describe_at, line_column};
 pub use producer::Producer;
 pub use run::{RunDir, RunState};
 pub use stopwatch::{StepTimes, quantile, time_steps};

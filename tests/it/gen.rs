@@ -180,3 +180,147 @@ fn bad_arguments_are_refused() {
     }
     assert!(!dir.join("manifest.json").exists());
 }
+
+/// Every file of a directory but the lock, with its bytes.
+fn dataset_files(dir: &std::path::Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    fs::read_dir(dir)
+        .expect("the dataset directory lists")
+        .map(|e| e.expect("a directory entry reads"))
+        .filter(|e| e.file_name() != ".lock")
+        .map(|e| {
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                fs::read(e.path()).expect("a dataset file reads"),
+            )
+        })
+        .collect()
+}
+
+/// The manifest's revision, 0 while there is none (or it cannot be read yet).
+fn revision(dir: &std::path::Path) -> u64 {
+    Manifest::read(dir).map_or(0, |m| m.revision)
+}
+
+/// Starts `unbolt` with `args` and kills it (SIGKILL) once the dataset in `dir` has reached
+/// manifest revision `at_revision`, `extra_ms` later (or when it exits by itself).
+fn kill_at(args: &[String], dir: &std::path::Path, at_revision: u64, extra_ms: u64) {
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_unbolt"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("start unbolt gen");
+    while revision(dir) < at_revision {
+        if child.try_wait().expect("poll unbolt gen").is_some() {
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(extra_ms));
+    let _ = child.kill();
+    child.wait().expect("wait");
+}
+
+/// A seeded sequence (an LCG) of kill points.
+fn next(state: &mut u64) -> u64 {
+    *state = state
+        .wrapping_mul(6_364_136_223_846_793_005)
+        .wrapping_add(1_442_695_040_888_963_407);
+    *state >> 33
+}
+
+#[test]
+fn gen_killed_at_seeded_points_and_run_again_writes_what_an_uninterrupted_run_writes() {
+    let tmp = tempfile::tempdir().unwrap();
+    // The same directory name: the manifest records it.
+    let (whole, killed) = (tmp.path().join("whole/lab"), tmp.path().join("killed/lab"));
+    let args = |out: &std::path::Path, extra: &[&str]| -> Vec<String> {
+        let samples = if extra.is_empty() { "24" } else { "6" };
+        let mut a: Vec<String> = [
+            "gen",
+            "--distribution",
+            "line",
+            "--samples",
+            samples,
+            "--seed",
+            "8",
+            "--image-px",
+            "32",
+            "--force-steps",
+            "60",
+            "--rows-per-file",
+            "2",
+            "--out",
+            path(out),
+        ]
+        .map(String::from)
+        .to_vec();
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    fn strs(a: &[String]) -> Vec<&str> {
+        a.iter().map(String::as_str).collect()
+    }
+    json(&unbolt(&strs(&args(&whole, &[]))));
+    // 24 samples of each kind at 2 per file: 24 files, 24 manifest revisions. Kills: one
+    // before the first manifest, then at seeded revisions (each run resumes the last).
+    let files = Manifest::read(&whole).unwrap().files.len() as u64;
+    assert_eq!(files, 24);
+    let mut state = 0x6e9;
+    let mut points = vec![(0, next(&mut state) % 40)];
+    let mut at = 0;
+    for _ in 0..4 {
+        at += 1 + next(&mut state) % (files / 5);
+        points.push((at, next(&mut state) % 15));
+    }
+    for &(at_revision, extra_ms) in &points {
+        kill_at(&args(&killed, &[]), &killed, at_revision, extra_ms);
+        // Killed or not, what is on disk is a valid dataset (or none yet).
+        if Manifest::exists(&killed) {
+            unbolt_datasets::verify_dataset(&killed).unwrap();
+        }
+    }
+    let resumed = json(&unbolt(&strs(&args(&killed, &[]))));
+    let (a, b) = (dataset_files(&killed), dataset_files(&whole));
+    let differing: Vec<&String> = a
+        .keys()
+        .chain(b.keys())
+        .filter(|k| a.get(*k) != b.get(*k))
+        .collect();
+    assert!(
+        differing.is_empty(),
+        "kill points (revision, ms) {points:?}: {differing:?} differ"
+    );
+    assert_eq!(
+        resumed["manifest_sha256"],
+        Manifest::read(&whole).unwrap().sha256()
+    );
+
+    // `--append` after a kill: the killed append leaves a valid dataset, and appending again
+    // continues its indices (no sample twice, none skipped).
+    let extra = ["--append", "--kind", "force"];
+    kill_at(&args(&killed, &extra), &killed, files + 1, 5);
+    unbolt_datasets::verify_dataset(&killed).unwrap();
+    json(&unbolt(&strs(&args(&killed, &extra))));
+    let m = unbolt_datasets::verify_dataset(&killed).unwrap();
+    let force = ForceDataset::open(&killed).unwrap();
+    let indices: Vec<u64> = force
+        .iter()
+        .map(|s| s.generated.as_ref().unwrap().index)
+        .collect();
+    assert_eq!(indices, (0..indices.len() as u64).collect::<Vec<_>>());
+    assert!(
+        (24 + 6..=24 + 12).contains(&indices.len()),
+        "{}",
+        indices.len()
+    );
+    assert_eq!(m.rows(SampleKind::Vision), 24);
+    let names: Vec<String> = dataset_files(&killed).into_keys().collect();
+    assert!(
+        names.iter().all(|n| !n.starts_with('.') || n == ".lock"),
+        "{names:?}"
+    );
+    let listed: Vec<&str> = m.files.iter().map(|f| f.path.as_str()).collect();
+    assert_eq!(names.len(), listed.len() + 1, "{names:?}");
+}

@@ -3,6 +3,7 @@
 
 mod bench;
 mod common;
+mod corrupt;
 mod demo;
 mod r#gen;
 mod kinematics;

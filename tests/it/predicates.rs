@@ -4,7 +4,7 @@
 //! and the errors for bad configs.
 
 use std::fs;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use unbolt_cards::{Card, ForceCard, VisionCard};
 use unbolt_datasets::{Column, PredictionTable, SampleSet, VisionSample};
@@ -387,4 +387,97 @@ fn predict_writes_one_row_per_sample_with_every_quantity_and_score() {
         err.contains("force.json") && err.contains(".csv or .parquet"),
         "{err}"
     );
+}
+
+/// Lines of a file, 0 while it does not exist.
+fn lines_of(file: &Path) -> usize {
+    fs::read_to_string(file).map_or(0, |t| t.lines().count())
+}
+
+/// Starts `unbolt` with `args` and kills it (SIGKILL) once `reached()` holds, `extra_ms`
+/// later (or when it exits by itself).
+fn kill_when(args: &[&str], reached: impl Fn() -> bool, extra_ms: u64) {
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_unbolt"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("start unbolt train");
+    while !reached() {
+        if child.try_wait().expect("poll unbolt train").is_some() {
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(extra_ms));
+    let _ = child.kill();
+    child.wait().expect("wait");
+}
+
+#[test]
+fn train_force_killed_at_seeded_points_and_run_again_exports_what_an_uninterrupted_run_does() {
+    let tmp = tempfile::tempdir().unwrap();
+    // Generation in files of 8 (six commits) inside the run, then four epochs.
+    let config = FORCE
+        .replace("seed = 2\n", "seed = 2\nrows_per_file = 8\n")
+        .replace("epochs = 3", "epochs = 4");
+    let train = |dir: &Path| -> (PathBuf, Vec<String>) {
+        fs::create_dir_all(dir).unwrap();
+        let cfg = write_config(dir, "force.toml", &config);
+        let run = dir.join("run");
+        (
+            run.clone(),
+            ["train", "force", "--config", s(&cfg), "--run-dir", s(&run)]
+                .map(String::from)
+                .to_vec(),
+        )
+    };
+    let (whole, killed) = (tmp.path().join("whole"), tmp.path().join("killed"));
+    let (whole_run, whole_args) = train(&whole);
+    ok(&unbolt(
+        &whole_args.iter().map(String::as_str).collect::<Vec<_>>(),
+    ));
+    let (killed_run, killed_args) = train(&killed);
+    let args: Vec<&str> = killed_args.iter().map(String::as_str).collect();
+    let manifest = killed.join("lab-force/manifest.json");
+    let metrics = killed_run.join("metrics.csv");
+    // Kill points: during the dataset's generation (after its second file), then after the
+    // first and the third epoch's metrics row, each a seeded few milliseconds later.
+    let mut state: u64 = 0x7a1;
+    let mut extra = || {
+        state = state
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (state >> 33) % 20
+    };
+    let revision = |m: &Path| {
+        fs::read(m)
+            .ok()
+            .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+            .and_then(|v| v["revision"].as_u64())
+            .unwrap_or(0)
+    };
+    kill_when(&args, || revision(&manifest) >= 2, extra());
+    kill_when(&args, || lines_of(&metrics) >= 2, extra());
+    kill_when(&args, || lines_of(&metrics) >= 4, extra());
+    ok(&unbolt(&args));
+    let weights = |dir: &Path| fs::read(dir.join("models/force/v1/model.safetensors")).unwrap();
+    assert!(weights(&whole) == weights(&killed), "the weights differ");
+    assert!(!killed.join("models/force/v2").exists());
+    // The metrics rows without their last column (wall time).
+    let rows = |run: &Path| -> Vec<String> {
+        fs::read_to_string(run.join("metrics.csv"))
+            .unwrap()
+            .lines()
+            .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+            .collect()
+    };
+    assert_eq!(rows(&whole_run), rows(&killed_run));
+    let data = |dir: &Path| {
+        unbolt_datasets::Manifest::read(&dir.join("lab-force"))
+            .unwrap()
+            .sha256()
+    };
+    assert_eq!(data(&whole), data(&killed));
 }

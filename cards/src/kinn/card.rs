@@ -25,6 +25,7 @@ pub struct ArchitectureCard {
 
 /// How poses become network inputs, as the card states it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct InputCard {
     /// Orientation representation.
     pub orientation: OrientationInput,

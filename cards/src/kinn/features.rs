@@ -90,6 +90,7 @@ pub fn feature_names(orientation: OrientationInput) -> Vec<String> {
 
 /// Per-feature affine normalisation `(raw − offset) / scale`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Normalisation {
     /// Subtracted first.
     pub offset: Vec<f64>,

@@ -387,9 +387,11 @@ impl KinnSolver {
             return Err(Error::Card {
                 path: path.to_path_buf(),
                 reason: format!(
-                    "the input section describes {} features ({} normalised), the network takes {}",
+                    "the input section describes {} features (normalisation: {} offsets, {} \
+                     scales), the network takes {}",
                     encoder.width(),
                     encoder.normalisation.offset.len(),
+                    encoder.normalisation.scale.len(),
                     spec.inputs
                 ),
             });
