@@ -66,7 +66,8 @@ pub struct GenArgs {
     #[arg(long)]
     no_depth: bool,
     /// Add the samples to an existing dataset instead of creating a new one (continues the
-    /// generator indices of this distribution and seed; also completes an interrupted run).
+    /// generator indices of this distribution and seed). Without it, a run that was
+    /// interrupted is completed by running the same command again.
     #[arg(long)]
     append: bool,
 }
