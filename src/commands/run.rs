@@ -64,8 +64,13 @@ fn settings<T: serde::de::DeserializeOwned + Default>(config: Option<&PathBuf>) 
         Some(path) => {
             let text = std::fs::read_to_string(path)
                 .with_context(|| format!("reading {}", path.display()))?;
-            toml::from_str::<T>(&text)
-                .with_context(|| format!("{}: not valid run settings", path.display()))
+            toml::from_str::<T>(&text).map_err(|e| {
+                anyhow::anyhow!(
+                    "{}: not valid run settings: {}",
+                    path.display(),
+                    unbolt_store::describe_at(&text, e.span(), e.message())
+                )
+            })
         }
         None => Ok(T::default()),
     }
