@@ -7,7 +7,7 @@ use std::path::Path;
 
 use unbolt_runtime::Error;
 use unbolt_runtime::episode::{
-    ContingencyRun, EpisodeOutcome, METADATA_NAME, SIM_EPOCH_NS, TOPICS, read_episode,
+    ContingencyRun, EpisodeOutcome, METADATA_NAME, SIM_EPOCH_NS, WORLD_TOPICS, read_episode,
     run_contingency,
 };
 
@@ -37,7 +37,7 @@ fn every_episode_log_holds_its_symbols_commands_decisions_rule_checks_and_outcom
         assert_eq!(record.metadata["seed"], e.seed.to_string());
         assert_eq!(record.metadata["scenario"], "contingency");
         assert!(record.metadata.contains_key("producer"), "{METADATA_NAME}");
-        for topic in TOPICS {
+        for topic in WORLD_TOPICS {
             assert!(
                 record.topic(topic.name).next().is_some(),
                 "episode {i}: nothing on {}",

@@ -18,4 +18,4 @@ pub use log::{
 };
 pub use run::{CellSource, Durations, LoggedEpisode, run_logged};
 pub use runner::{EpisodeOutcome, RunSummary};
-pub use schemas::{ALL as TOPICS, Topic};
+pub use schemas::{ALL as TOPICS, Topic, WORLD as WORLD_TOPICS};

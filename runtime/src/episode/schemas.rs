@@ -404,7 +404,10 @@ pub const TRUTH: Topic = Topic {
 }"#,
 };
 
-/// Every channel an episode log may hold.
+/// The world model's channels, in every episode log of every scenario.
+pub const WORLD: [Topic; 6] = [TF, SYMBOLS, COMMANDS, DECISIONS, RULE_CHECKS, OUTCOME];
+
+/// Every channel an episode log may hold (the perceiving cell adds its sensors and readings).
 pub const ALL: [Topic; 15] = [
     TF,
     SYMBOLS,
