@@ -29,7 +29,7 @@ pub enum EvalCommand {
     Predicates(EvalPredicatesArgs),
     /// Fusion (Table C.4): the `line` scenario three times on the same seeds, with vision
     /// only, force only and both fused moving the tool before an insertion; task success at
-    /// iteration 0 beside the paper's; reports/fusion.{md,json}.
+    /// iteration 0 beside the paper's; reports/c4.{md,json}.
     Fusion(EvalFusionArgs),
 }
 
@@ -271,7 +271,7 @@ pub struct EvalFusionArgs {
     /// Where the episodes of each row are logged (`<work>/<mode>/`).
     #[arg(long, default_value = "runs/fusion")]
     work: PathBuf,
-    /// Directory for fusion.md / fusion.json.
+    /// Directory for c4.md / c4.json.
     #[arg(long, default_value = "reports")]
     out: PathBuf,
 }
@@ -347,7 +347,7 @@ fn eval_fusion(args: &EvalFusionArgs) -> Result<ExitCode> {
     );
     let md = unbolt_eval::fusion_markdown(&rows, &how);
     let json = serde_json::json!({"rows": rows, "runs": runs, "how": how});
-    let (md_path, _) = unbolt_eval::write_report(&args.out, "fusion", &md, json)?;
+    let (md_path, _) = unbolt_eval::write_report(&args.out, "c4", &md, json)?;
     println!("{md}");
     println!("wrote {}", md_path.display());
     Ok(ExitCode::SUCCESS)

@@ -223,3 +223,46 @@ fn a_store_without_the_models_is_refused_with_the_family_named() {
         "{err}"
     );
 }
+
+#[test]
+fn eval_fusion_writes_the_three_rows_beside_the_papers() {
+    let dir = tempfile::tempdir().unwrap();
+    let stdout = ok(&unbolt(&[
+        "eval",
+        "fusion",
+        "--models",
+        path(perception_models()),
+        "--episodes",
+        "2",
+        "--seed",
+        "5",
+        "--work",
+        path(&dir.path().join("runs")),
+        "--out",
+        path(dir.path()),
+    ]));
+    assert!(stdout.contains("| vision | 72.39 %"), "{stdout}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("c4.json")).unwrap())
+            .unwrap();
+    let rows = json["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 3);
+    for (row, mode) in rows.iter().zip(["vision", "force", "fused"]) {
+        assert_eq!(row["mode"], mode);
+        assert_eq!(row["episodes"], 2);
+        // Each row logged its own episodes, with its own readings.
+        let summary: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join("runs").join(mode).join("summary.json"))
+                .unwrap(),
+        )
+        .unwrap();
+        assert_eq!(summary["settings"]["settings"]["cell"]["fusion"], mode);
+    }
+    // Vision only never explores by force.
+    let vision_logs = dir.path().join("runs/vision");
+    for i in 0..2 {
+        let record = read_episode(&vision_logs.join(format!("episode-{i:04}.mcap"))).unwrap();
+        assert_eq!(record.topic("/perception/force").count(), 0);
+    }
+    assert!(json["producer"].is_object());
+}
