@@ -17,8 +17,8 @@ use unbolt_world::{
 
 use super::run::Durations;
 use super::runner::{
-    EpisodeOutcome, EpisodeSlot, MonitorSpec, RunSummary, check_proposer, json_text, log_episode,
-    metadata, run_episodes,
+    EpisodeOutcome, EpisodeSlot, MonitorSpec, RunSummary, check_proposer, episode_screws,
+    episode_seed, json_text, log_episode, metadata, run_episodes, validate_packs,
 };
 use crate::error::{Error, Result};
 
@@ -65,26 +65,7 @@ impl Default for ContingencyRun {
 impl ContingencyRun {
     /// Checks the settings.
     pub fn validate(&self) -> Result<()> {
-        let invalid = |key: &str, reason: String| Error::InvalidSetting {
-            key: key.to_string(),
-            reason,
-        };
-        if self.episodes == 0 {
-            return Err(invalid("episodes", "at least one episode".to_string()));
-        }
-        let (lo, hi) = self.screws;
-        if lo == 0 || hi < lo {
-            return Err(invalid(
-                "screws",
-                format!("({lo}, {hi}) is not a range of at least one screw"),
-            ));
-        }
-        if !(0.0..=1.0).contains(&self.rate) {
-            return Err(invalid(
-                "rate",
-                format!("{} is not a probability", self.rate),
-            ));
-        }
+        validate_packs(self.episodes, self.screws, self.rate)?;
         self.world.validate()?;
         self.durations.validate()?;
         Ok(())
@@ -92,13 +73,12 @@ impl ContingencyRun {
 
     /// Episode `i`'s seed (also its world's).
     pub fn episode_seed(&self, i: usize) -> u64 {
-        self.seed.wrapping_mul(1_000_003).wrapping_add(i as u64)
+        episode_seed(self.seed, i)
     }
 
     /// Episode `i`'s screw count.
     pub fn episode_screws(&self, i: usize) -> usize {
-        let (lo, hi) = self.screws;
-        lo + i % (hi - lo + 1)
+        episode_screws(self.screws, i)
     }
 }
 

@@ -179,6 +179,39 @@ pub(crate) fn run_episodes(
     Ok(summary)
 }
 
+/// Checks what every scenario's settings share: at least one episode, a screw range of at
+/// least one screw, a trouble rate that is a probability.
+pub(crate) fn validate_packs(episodes: usize, screws: (usize, usize), rate: f64) -> Result<()> {
+    let invalid = |key: &str, reason: String| Error::InvalidSetting {
+        key: key.to_string(),
+        reason,
+    };
+    if episodes == 0 {
+        return Err(invalid("episodes", "at least one episode".to_string()));
+    }
+    let (lo, hi) = screws;
+    if lo == 0 || hi < lo {
+        return Err(invalid(
+            "screws",
+            format!("({lo}, {hi}) is not a range of at least one screw"),
+        ));
+    }
+    if !(0.0..=1.0).contains(&rate) {
+        return Err(invalid("rate", format!("{rate} is not a probability")));
+    }
+    Ok(())
+}
+
+/// Episode `i`'s seed under a run's `seed`.
+pub(crate) fn episode_seed(seed: u64, i: usize) -> u64 {
+    seed.wrapping_mul(1_000_003).wrapping_add(i as u64)
+}
+
+/// Episode `i`'s screw count: `min + i mod (max − min + 1)`.
+pub(crate) fn episode_screws((lo, hi): (usize, usize), i: usize) -> usize {
+    lo + i % (hi - lo + 1)
+}
+
 /// Checks that `proposer` names a proposer of `world`.
 pub(crate) fn check_proposer(world: &World, proposer: &str) -> Result<()> {
     if proposer_by_name(world, proposer).is_none() {
