@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 
 mod commands;
 mod demo;
+mod nightly;
 mod progress;
 mod throughput;
 
@@ -66,6 +67,18 @@ enum Command {
     /// Relabel logged episodes by backward correction into a training pool (Parquet in the
     /// dataset format, with per-row provenance); episodes already in the pool add nothing.
     Relabel(commands::relabel::RelabelArgs),
+    /// Retrain a vision or force model on a relabelled pool (with a replay share of its
+    /// original data) and promote the candidate only if it beats the current model on a
+    /// held-out line set.
+    #[command(subcommand)]
+    Retrain(commands::retrain::RetrainCommand),
+    /// The model store: list a family's versions, show its promotion log, roll back.
+    #[command(subcommand)]
+    Models(commands::models::ModelsCommand),
+    /// The gated continual-learning job: line episodes with the current models → relabel →
+    /// retrain each network whose pool grew → promotion gate; one resumable directory per
+    /// night. Exit 0 done, 1 a step failed, 2 a bad config.
+    Nightly(commands::nightly::NightlyArgs),
 }
 
 /// The code this binary was built from, for every artefact it writes.
@@ -104,6 +117,9 @@ fn main() -> ExitCode {
         Command::Report(args) => commands::report::run(&args),
         Command::Run(args) => commands::run::run(&args),
         Command::Relabel(args) => commands::relabel::run(&args),
+        Command::Retrain(cmd) => commands::retrain::run(&cmd),
+        Command::Models(cmd) => commands::models::run(&cmd),
+        Command::Nightly(args) => commands::nightly::run(&args),
     };
     match result {
         Ok(code) => code,
@@ -117,7 +133,7 @@ fn main() -> ExitCode {
 /// An error and its causes on one line, `outer: inner: …`, each cause once: a library error
 /// that already quotes its source (`{path}: {source}`) is not followed by that source again,
 /// and line breaks inside a message become `; `.
-fn one_line(err: &anyhow::Error) -> String {
+pub(crate) fn one_line(err: &anyhow::Error) -> String {
     let mut out = String::new();
     for cause in err.chain() {
         let text = cause.to_string();

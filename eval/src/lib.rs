@@ -5,6 +5,7 @@
 //! own), and the index of all of them that `unbolt report` writes ([`build_index`],
 //! [`write_index`]) with its PNG plots.
 
+mod continual;
 mod error;
 mod fig8;
 mod format;
@@ -17,6 +18,7 @@ mod plot;
 mod report;
 mod throughput;
 
+pub use continual::{ContinualRow, HeldOutErrors, continual_markdown};
 pub use error::{Error, Result};
 pub use fig8::fig8_markdown;
 pub use format::{DEG, opt, pct};

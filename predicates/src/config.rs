@@ -40,10 +40,24 @@ impl Default for DataConfig {
     }
 }
 
+/// The optimiser's update rule.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Optimiser {
+    /// Adam; `weight_decay` is coupled L2 added to the gradient.
+    #[default]
+    Adam,
+    /// AdamW: `weight_decay` is decoupled, applied to the weights apart from the adaptive step
+    /// (the usual choice for fine-tuning a trained network).
+    Adamw,
+}
+
 /// Optimiser and schedule.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct OptimConfig {
+    /// `adam` or `adamw`.
+    pub optimiser: Optimiser,
     /// Seed of the weight initialisation and of the batch order.
     pub seed: u64,
     /// Epochs (passes over the training samples).
@@ -56,7 +70,7 @@ pub struct OptimConfig {
     pub lr_min: f64,
     /// Epochs of linear warm-up from `lr_min` to `lr`.
     pub warmup_epochs: usize,
-    /// L2 weight decay (Adam's coupled decay; 0 disables).
+    /// Weight decay: coupled L2 for `adam`, decoupled for `adamw` (0 disables).
     pub weight_decay: f64,
     /// Clip the gradient norm to this value (0 disables).
     pub grad_clip: f64,
@@ -65,6 +79,7 @@ pub struct OptimConfig {
 impl Default for OptimConfig {
     fn default() -> Self {
         Self {
+            optimiser: Optimiser::Adam,
             seed: 7,
             epochs: 30,
             batch_size: 32,
@@ -90,7 +105,7 @@ impl OptimConfig {
         self.lr_min + 0.5 * (self.lr - self.lr_min) * (1.0 + (std::f64::consts::PI * t).cos())
     }
 
-    fn validate(&self) -> Result<()> {
+    pub(crate) fn validate(&self) -> Result<()> {
         if self.epochs == 0 {
             return Err(Error::invalid("train.epochs", 0, "at least 1"));
         }

@@ -134,6 +134,22 @@ pub enum Error {
         /// The run directory.
         run_dir: PathBuf,
     },
+    /// A model directory that is not what a command needs.
+    #[error("{}: {reason}", path.display())]
+    BadModelDir {
+        /// The directory.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// A held-out set that training data overlaps: its scores would not be held-out scores.
+    #[error("{}: the gate's held-out set is trained on: {reason}", held_out.display())]
+    HeldOutTrainedOn {
+        /// The held-out dataset.
+        held_out: PathBuf,
+        /// How the training data overlaps it.
+        reason: String,
+    },
     /// An architecture without a head the code needs.
     #[error("the {network} architecture has no `{head}` head")]
     NoHead {

@@ -25,6 +25,7 @@ mod observer;
 mod pipeline;
 mod pose;
 mod predict;
+mod retrain;
 mod sweep;
 mod throughput;
 mod train_loop;
@@ -38,8 +39,8 @@ pub use calibration::{
 };
 pub use config::{
     DataConfig, ExperimentConfig, ExportConfig, ForceConfig, ForceLossConfig, ForceModelConfig,
-    NetworkConfig, OptimConfig, VisionAugmentConfig, VisionConfig, VisionInput, VisionLossConfig,
-    VisionModelConfig,
+    NetworkConfig, OptimConfig, Optimiser, VisionAugmentConfig, VisionConfig, VisionInput,
+    VisionLossConfig, VisionModelConfig,
 };
 pub use data::BurnDataset;
 pub use error::{Error, Result};
@@ -53,6 +54,10 @@ pub use observer::{Observer, Silent, TrainOptions};
 pub use pipeline::{Evaluation, RunSummary, evaluate, load, train_and_publish};
 pub use pose::{ConstantPose, PoseError, PoseErrorSummary, not_better_than, pose_error};
 pub use predict::predict_dataset;
+pub use retrain::{
+    GateCheck, GateConfig, GateDecision, HeldOut, ReplayConfig, RetrainConfig, RetrainOutcome,
+    RetrainRequest, decide, gate, gate_metric_names, open_held_out, retrain,
+};
 pub use sweep::{DatasetSource, SweepConfig, SweepPoint, SweepResult, SweepTable, run_sweep};
 pub use throughput::time_training_steps;
 pub use vision::{

@@ -110,19 +110,78 @@ pub fn train_and_publish<M: Modality>(
             source,
         });
     }
-    let previous = cfg
-        .init_from()
+    // The model to start from is checked before any data is opened or generated.
+    let previous = read_init::<M>(cfg)?;
+    let set = open_dataset::<M::Sample>(cfg.data(), options.generator)?;
+    let parts = splits(&set, cfg.data());
+    let dataset = dataset_ref(&set, &parts);
+    train_prepared::<M>(
+        cfg, previous, &run, parts, dataset, device, options, started,
+    )
+}
+
+/// The model a config starts from: its weights' path, its card and the weights.
+pub(crate) type InitModel<M> = (PathBuf, Card<<M as Modality>::Body>, Vec<u8>);
+
+/// Reads the model `cfg.init_from()` names, if any; an error names it.
+pub(crate) fn read_init<M: Modality>(cfg: &M::Config) -> Result<Option<InitModel<M>>> {
+    cfg.init_from()
         .map(|dir| {
             let (card, weights) =
                 Card::<M::Body>::read_with_weights(dir).map_err(|e| Error::InitFrom {
                     path: dir.to_path_buf(),
                     source: Box::new(e.into()),
                 })?;
-            Ok::<_, Error>((dir.join(WEIGHTS_FILE), card, weights))
+            Ok((dir.join(WEIGHTS_FILE), card, weights))
         })
-        .transpose()?;
-    let set = open_dataset::<M::Sample>(cfg.data(), options.generator)?;
-    let parts = splits(&set, cfg.data());
+        .transpose()
+}
+
+/// What a model is trained, calibrated and measured on: the splits and the record of where
+/// they came from.
+pub(crate) struct Prepared<S> {
+    /// Train, validation and test samples.
+    pub splits: Splits<S>,
+    /// The card's record of the data.
+    pub dataset: DatasetRef,
+}
+
+/// The card's record of a dataset cut into `parts`.
+pub(crate) fn dataset_ref<S>(set: &SampleSet<S>, parts: &Splits<S>) -> DatasetRef
+where
+    S: unbolt_datasets::DatasetSample,
+{
+    DatasetRef {
+        dir: set
+            .dir()
+            .map(|d| d.display().to_string())
+            .unwrap_or_default(),
+        manifest_sha256: set.manifest_sha256().to_string(),
+        train: parts.train.len(),
+        val: parts.val.len(),
+        test: parts.test.len(),
+    }
+}
+
+/// Trains the network of `cfg` on prepared splits under an opened, unfinished run (from
+/// `cfg.init_from()` when set), then calibrates and publishes it: the part of
+/// [`train_and_publish`] that does not care where the samples came from.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn train_prepared<M: Modality>(
+    cfg: &M::Config,
+    previous: Option<InitModel<M>>,
+    run: &RunDir,
+    parts: Splits<M::Sample>,
+    dataset: DatasetRef,
+    device: &Device,
+    options: &TrainOptions<'_>,
+    started: Instant,
+) -> Result<RunSummary> {
+    let run_dir = run.path();
+    let previous = match previous {
+        Some(p) => Some(p),
+        None => read_init::<M>(cfg)?,
+    };
     let devices = Devices::of(device);
     let (arch, norm) = match &previous {
         Some((_, card, _)) => {
@@ -144,7 +203,7 @@ pub fn train_and_publish<M: Modality>(
         arch: &arch,
         norm: &norm,
     };
-    let outcome = train_loop::run(&task, net, cfg.optim(), &run, &devices, options)?;
+    let outcome = train_loop::run(&task, net, cfg.optim(), run, &devices, options)?;
     let mut summary = RunSummary {
         run_dir: run_dir.to_path_buf(),
         model_dir: None,
@@ -160,7 +219,19 @@ pub fn train_and_publish<M: Modality>(
             norm,
             device: devices.eval.clone(),
         };
-        let (model_dir, metrics) = calibrate_and_publish(cfg, &set, &parts, &predictor)?;
+        let prepared = Prepared {
+            splits: parts,
+            dataset,
+        };
+        let run_tag = run_tag(run, &prepared.dataset.manifest_sha256)?;
+        let store = ModelStore::new(&cfg.export().models);
+        let family = cfg.export().family_or(M::NAME).to_string();
+        // A run killed after it published but before it finished finds its model in the store
+        // and does not publish a second one.
+        let (model_dir, metrics) = match published_by(&store, &family, &run_tag)? {
+            Some(found) => found,
+            None => calibrate_and_publish(cfg, &prepared, &predictor, &run_tag)?,
+        };
         summary.model_dir = Some(model_dir);
         summary.complete = true;
         summary.metrics = metrics;
@@ -177,10 +248,11 @@ pub fn train_and_publish<M: Modality>(
 /// and the metrics.
 fn calibrate_and_publish<M: Modality>(
     cfg: &M::Config,
-    set: &SampleSet<M::Sample>,
-    parts: &Splits<M::Sample>,
+    prepared: &Prepared<M::Sample>,
     predictor: &Predictor<M>,
+    run_tag: &str,
 ) -> Result<(PathBuf, serde_json::Value)> {
+    let parts = &prepared.splits;
     let train: Vec<&M::Sample> = parts.train.iter().collect();
     let val: Vec<&M::Sample> = parts.val.iter().collect();
     let test: Vec<&M::Sample> = parts.test.iter().collect();
@@ -198,6 +270,7 @@ fn calibrate_and_publish<M: Modality>(
         "test": test_eval.eval,
         "test_predicates": scores(&test, &test_eval).report(&thresholds)?,
         "test_constant_baseline": baseline.errors(&observable_labels::<M>(&test)),
+        "run_tag": run_tag,
     });
     let heads = PredicateHeads {
         thresholds,
@@ -205,16 +278,6 @@ fn calibrate_and_publish<M: Modality>(
         residual_covariance: pose_residual_covariance::<M>(&val, &val_eval.predictions)?,
     };
     let body = M::body(predictor, tensor_layout(M::TENSOR_NOTES), heads, context);
-    let dataset = DatasetRef {
-        dir: set
-            .dir()
-            .map(|d| d.display().to_string())
-            .unwrap_or_default(),
-        manifest_sha256: set.manifest_sha256().to_string(),
-        train: parts.train.len(),
-        val: parts.val.len(),
-        test: parts.test.len(),
-    };
     let config = serde_json::to_value(cfg).map_err(Error::serialise("the config"))?;
     let export = cfg.export();
     let mut card = Card::new(
@@ -222,7 +285,7 @@ fn calibrate_and_publish<M: Modality>(
         body,
         config,
         metrics.clone(),
-        Some(dataset),
+        Some(prepared.dataset.clone()),
     );
     card.header.init_from = cfg.init_from().map(|p| p.display().to_string());
     let store = ModelStore::new(&export.models);
@@ -237,6 +300,38 @@ fn calibrate_and_publish<M: Modality>(
         )?;
     }
     Ok((model_dir, metrics))
+}
+
+/// The identity of a run's config, code and data, as its published model records it
+/// (`metrics.run_tag`).
+fn run_tag(run: &RunDir, manifest_sha256: &str) -> Result<String> {
+    let path = run.path().join("config.toml");
+    let text = std::fs::read_to_string(&path).map_err(Error::io(&path))?;
+    Ok(RunDir::tag(&format!("{text}\n{manifest_sha256}")))
+}
+
+/// The model a run with `tag` already published into `family`, with its metrics.
+fn published_by(
+    store: &ModelStore,
+    family: &str,
+    tag: &str,
+) -> Result<Option<(PathBuf, serde_json::Value)>> {
+    for version in store.versions(family)?.iter().rev() {
+        let dir = store.version_dir(family, version);
+        let path = dir.join(unbolt_cards::CARD_FILE);
+        let Ok(text) = std::fs::read_to_string(&path) else {
+            continue;
+        };
+        let Ok(card) = serde_json::from_str::<serde_json::Value>(&text) else {
+            continue;
+        };
+        let metrics = &card["header"]["metrics"];
+        if metrics["run_tag"] == tag {
+            tracing::info!(model = %dir.display(), "this run already published it");
+            return Ok(Some((dir, metrics.clone())));
+        }
+    }
+    Ok(None)
 }
 
 /// Residual covariance of a network's pose estimate over some samples: the measurement noise

@@ -11,7 +11,7 @@ use crate::data::{open_dataset, splits};
 use crate::error::{Error, Result};
 use crate::modality::{ArchInit, Modality};
 use crate::observer::TrainOptions;
-use crate::train_loop::{Devices, adam, seeded_init};
+use crate::train_loop::{Devices, optimiser, seeded_init};
 
 /// Times `warmup` untimed and then `repeats` timed training steps of `cfg`'s network on
 /// `device` (autodiff is enabled here): the assembly of one batch of the configured size from
@@ -47,7 +47,7 @@ pub fn time_training_steps<M: Modality>(
     let batch = M::batch(&norm, cfg, &items, optim_cfg.seed, &devices.train)?;
     let net = seeded_init(&devices.train, optim_cfg.seed, || arch.init(&devices.train));
     let parameters = net.num_params();
-    let mut optim = adam(optim_cfg);
+    let mut optim = optimiser(optim_cfg);
     let (step_s, _) = time_steps(warmup, repeats, net, |net| {
         let loss = M::batch_loss(&net, &arch, cfg, &batch)?;
         let value: f64 = loss.clone().into_scalar::<f32>().into();

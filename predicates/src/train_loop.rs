@@ -9,7 +9,9 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use burn::grad_clipping::GradientClippingConfig;
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, decay::WeightDecayConfig};
+use burn::optim::{
+    AdamConfig, AdamWConfig, GradientsParams, ModuleOptimizer, decay::WeightDecayConfig,
+};
 use burn::prelude::*;
 use burn::store::ModuleRecord;
 use burn::tensor::Bytes;
@@ -17,7 +19,7 @@ use rand::seq::SliceRandom;
 use rand::{SeedableRng, rngs::StdRng};
 use unbolt_store::{RunDir, write_atomic};
 
-use crate::config::OptimConfig;
+use crate::config::{OptimConfig, Optimiser};
 use crate::error::{Error, Result};
 use crate::observer::TrainOptions;
 
@@ -88,15 +90,23 @@ pub(crate) struct LoopOutcome<N> {
 const MODEL_EXT: &str = "model.bpk";
 const OPTIM_EXT: &str = "optim.bpk";
 
-pub(crate) fn adam(cfg: &OptimConfig) -> ModuleOptimizer {
-    let mut adam = AdamConfig::new();
-    if cfg.weight_decay > 0.0 {
-        adam = adam.with_weight_decay(Some(WeightDecayConfig::new(cfg.weight_decay as f32)));
+/// The optimiser `cfg` names, with its decay and gradient clipping.
+pub(crate) fn optimiser(cfg: &OptimConfig) -> ModuleOptimizer {
+    let clip = (cfg.grad_clip > 0.0).then_some(GradientClippingConfig::Norm(cfg.grad_clip as f32));
+    match cfg.optimiser {
+        Optimiser::Adam => {
+            let mut adam = AdamConfig::new().with_grad_clipping(clip);
+            if cfg.weight_decay > 0.0 {
+                adam =
+                    adam.with_weight_decay(Some(WeightDecayConfig::new(cfg.weight_decay as f32)));
+            }
+            adam.init()
+        }
+        Optimiser::Adamw => AdamWConfig::new()
+            .with_weight_decay(cfg.weight_decay as f32)
+            .with_grad_clipping(clip)
+            .init(),
     }
-    if cfg.grad_clip > 0.0 {
-        adam = adam.with_grad_clipping(Some(GradientClippingConfig::Norm(cfg.grad_clip as f32)));
-    }
-    adam.init()
 }
 
 fn checkpoint_err(path: &std::path::Path) -> impl FnOnce(burn::store::RecordError) -> Error {
@@ -142,7 +152,7 @@ pub(crate) fn run<T: Task>(
             found: 0,
         });
     }
-    let mut optim = adam(cfg);
+    let mut optim = optimiser(cfg);
     let mut header = vec!["epoch".to_string(), "lr".into(), "train_loss".into()];
     header.extend(task.metric_names());
     header.push("wall_s".into());

@@ -31,6 +31,10 @@ pub enum EvalCommand {
     /// only, force only and both fused moving the tool before an insertion; task success at
     /// iteration 0 beside the paper's; reports/c4.{md,json}.
     Fusion(EvalFusionArgs),
+    /// Continual learning (Table 3): iterations of the nightly job on the line (episodes with
+    /// the current models → relabel → retrain → gate), each iteration's task success and
+    /// replans beside the paper's; reports/table3.{md,json}.
+    Continual(EvalContinualArgs),
 }
 
 /// Runs one report.
@@ -39,6 +43,7 @@ pub fn run(cmd: &EvalCommand) -> Result<ExitCode> {
         EvalCommand::Planning(args) => eval_planning(args),
         EvalCommand::Predicates(args) => eval_predicates(args),
         EvalCommand::Fusion(args) => eval_fusion(args),
+        EvalCommand::Continual(args) => eval_continual(args),
     }
 }
 
@@ -348,6 +353,139 @@ fn eval_fusion(args: &EvalFusionArgs) -> Result<ExitCode> {
     let md = unbolt_eval::fusion_markdown(&rows, &how);
     let json = serde_json::json!({"rows": rows, "runs": runs, "how": how});
     let (md_path, _) = unbolt_eval::write_report(&args.out, "c4", &md, json)?;
+    println!("{md}");
+    println!("wrote {}", md_path.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Arguments of `unbolt eval continual`.
+///
+/// Iteration k is night `iter-k` of the nightly job of --config (`unbolt nightly`): its
+/// episodes run with the models current at its start (the row), then its logs are relabelled
+/// and each network whose pool grew is retrained and gated, so that iteration k + 1 runs with
+/// what the gate promoted. The last iteration is not retrained. Interrupted, it resumes: each
+/// night skips its finished steps.
+#[derive(Debug, Args)]
+pub struct EvalContinualArgs {
+    /// The nightly config (experiments/continual[.smoke].toml); its model store is retrained.
+    #[arg(long)]
+    config: PathBuf,
+    /// Iterations (the paper's Table 3 has 4: 0–3).
+    #[arg(long, default_value_t = 4)]
+    iterations: usize,
+    /// Copy the vision and force families from this store into the config's store first,
+    /// where it has none (the starting models; this store is left as it is).
+    #[arg(long)]
+    start_from: Option<PathBuf>,
+    /// Directory for table3.md / table3.json.
+    #[arg(long, default_value = "reports")]
+    out: PathBuf,
+}
+
+/// `unbolt eval continual`.
+fn eval_continual(args: &EvalContinualArgs) -> Result<ExitCode> {
+    use crate::nightly::{NightlyConfig, run_night_steps, seed_store};
+    let (cfg, retrain) = NightlyConfig::load(&args.config)?;
+    if let Some(from) = &args.start_from {
+        let families = [
+            cfg.episodes.vision_family.as_str(),
+            cfg.episodes.force_family.as_str(),
+        ];
+        seed_store(from, &cfg.models, &families)?;
+    }
+    let mut rows = Vec::new();
+    let mut nights = Vec::new();
+    for k in 0..args.iterations {
+        let night = format!("iter-{k}");
+        let s = run_night_steps(&cfg, &retrain, &night, k + 1 < args.iterations)?;
+        if let Some((step, reason)) = &s.failed {
+            anyhow::bail!(
+                "iteration {k} ({}): step `{step}` failed: {reason}",
+                s.dir.display()
+            );
+        }
+        let e = &s.steps["episodes"];
+        let count = |v: &serde_json::Value| v.as_u64().unwrap_or(0);
+        let version = |m: &str| {
+            let model = &e["models"][m];
+            format!(
+                "{} {}",
+                model["family"].as_str().unwrap_or(m),
+                model["version"].as_str().unwrap_or("?")
+            )
+        };
+        let gate = ["vision", "force"]
+            .iter()
+            .filter_map(|n| s.steps.get(&format!("retrain-{n}")))
+            .map(|r| match &r["decision"] {
+                serde_json::Value::Null => format!(
+                    "{}: {}",
+                    r["network"].as_str().unwrap_or("?"),
+                    r["reason"].as_str().unwrap_or("not retrained")
+                ),
+                d => format!(
+                    "{} {} {}",
+                    d["family"].as_str().unwrap_or("?"),
+                    d["candidate"].as_str().unwrap_or("?"),
+                    if d["promoted"] == true {
+                        "promoted"
+                    } else {
+                        "rejected"
+                    }
+                ),
+            })
+            .collect();
+        rows.push(unbolt_eval::ContinualRow {
+            iteration: k,
+            tasks: count(&e["episodes"]) as usize,
+            successes: count(&e["successes"]) as usize,
+            mean_replans: e["mean_replans"].as_f64().unwrap_or(f64::NAN),
+            models: format!("{}, {}", version("vision"), version("force")),
+            relabelled: (
+                count(&s.steps["relabel"]["vision_rows"]),
+                count(&s.steps["relabel"]["force_rows"]),
+            ),
+            gate,
+            held_out: ["vision", "force"]
+                .iter()
+                .filter_map(|n| s.steps.get(&format!("retrain-{n}")).map(|r| (n, r)))
+                .filter(|(_, r)| r["decision"].is_object())
+                .map(|(n, r)| {
+                    let d = &r["decision"];
+                    let errors = |who: &str, metrics: &str| {
+                        (
+                            d[who].as_str().unwrap_or("?").to_string(),
+                            d[metrics]["position_rmse_mm"].as_f64().unwrap_or(f64::NAN),
+                            d[metrics]["orientation_rmse_deg"]
+                                .as_f64()
+                                .unwrap_or(f64::NAN),
+                        )
+                    };
+                    unbolt_eval::HeldOutErrors {
+                        network: n.to_string(),
+                        pool_rows: count(&r["pool_train_rows"]),
+                        current: errors("current", "current_metrics"),
+                        candidate: errors("candidate", "candidate_metrics"),
+                        promoted: d["promoted"] == true,
+                    }
+                })
+                .collect(),
+        });
+        nights.push(serde_json::to_value(&s)?);
+    }
+    let how = format!(
+        "Measured by `unbolt eval continual --config {} --iterations {}`: iteration k is night          `iter-k` of the nightly job (`unbolt nightly`) in `{}`: {} single-screw episodes in the          perceiving cell (`unbolt run --scenario line`, `{}` scenes, a new seed per night) with          the models current at its start, then backward-correction relabelling into `{}`,          retraining of each network whose pool grew (replaying its original data) and the          promotion gate on a held-out line set. A task succeeds when its goal is observed; a          missed insertion is replanned (at most {} replans). The paper counted real tasks on the          line; these are simulated, and the task count is fixed per iteration.",
+        args.config.display(),
+        args.iterations,
+        cfg.runs.display(),
+        cfg.episodes.episodes,
+        cfg.episodes.cell.distribution,
+        cfg.pool.display(),
+        cfg.episodes.monitor.max_replans,
+    );
+    let md = unbolt_eval::continual_markdown(&rows, &how);
+    let json = serde_json::json!({"rows": rows, "nights": nights, "how": how});
+    let (md_path, _) = unbolt_eval::write_report(&args.out, "table3", &md, json)?;
     println!("{md}");
     println!("wrote {}", md_path.display());
     Ok(ExitCode::SUCCESS)

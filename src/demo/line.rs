@@ -31,7 +31,11 @@ pub fn stage(args: &DemoArgs) -> Result<StageReport> {
         c.missed_insertions += e.missed_insertions;
     }
     let pool = args.work.join("pool");
-    let relabelled = relabel(&out, &pool, &RelabelConfig::default(), &mut |_, _| {})
+    let relabel_cfg = RelabelConfig {
+        confirmed_rate: 1.0,
+        ..RelabelConfig::default()
+    };
+    let relabelled = relabel(&out, &pool, &relabel_cfg, &mut |_, _| {})
         .with_context(|| format!("relabelling {} into {}", out.display(), pool.display()))?;
     let rules: Vec<String> = relabelled
         .rows

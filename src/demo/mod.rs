@@ -7,6 +7,7 @@ mod kinn;
 mod line;
 mod perception;
 mod planning;
+mod retrain;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -49,6 +50,7 @@ const STAGES: &[Stage] = &[
     ("kinn", kinn::stage),
     ("episodes", episodes::stage),
     ("line", line::stage),
+    ("retrain", retrain::stage),
 ];
 
 /// `unbolt demo`.

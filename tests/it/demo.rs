@@ -28,6 +28,7 @@ fn demo(out: &Path, work: &Path, seed: u64) -> Value {
         "kinn",
         "episodes",
         "line",
+        "retrain",
     ] {
         assert!(md.contains(&format!("## {stage} (")), "{md}");
     }
@@ -111,5 +112,19 @@ fn demo_runs_every_stage_and_repeats_with_its_seed() {
     assert!(line(&first)["perception"]["frames"].as_u64().unwrap_or(0) > 0);
     for key in ["success_pct", "log_bytes", "relabel"] {
         assert_eq!(line(&first)[key], line(&second)[key], "{key}");
+    }
+    // The retrain stage's gate decided on the same figures both times.
+    for network in ["vision", "force"] {
+        let decision = |r: &Value| stage(r, "retrain")[network]["decision"].clone();
+        for key in ["promoted", "candidate_metrics", "current_metrics", "reason"] {
+            assert_eq!(
+                decision(&first)[key],
+                decision(&second)[key],
+                "{network} {key}"
+            );
+        }
+        if stage(&first, "retrain")[network]["retrained"] == true {
+            assert!(decision(&first)["current_metrics"]["position_rmse_mm"].is_number());
+        }
     }
 }

@@ -10,6 +10,7 @@ mod kinematics;
 mod kinn;
 mod kinn_parity;
 mod line;
+mod nightly;
 mod predicates;
 mod predicates_parity;
 mod relabel;
