@@ -57,6 +57,14 @@ pub enum Error {
         /// Each input and the version that wrote it.
         inputs: Vec<(PathBuf, String)>,
     },
+    /// Two measurements that a report compares were not taken on the same inputs.
+    #[error("{}: {reason}", path.display())]
+    Mismatch {
+        /// The file of the other measurement.
+        path: PathBuf,
+        /// What differs.
+        reason: String,
+    },
     /// An artefact name that the report does not know.
     #[error("unknown artefact `{found}`: expected one of {expected}")]
     UnknownArtefact {

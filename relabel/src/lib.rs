@@ -6,12 +6,15 @@
 //! format (`unbolt train` reads a pool as it reads a generated dataset), one provenance row per
 //! sample (run, episode file and SHA-256, message sequence number, log time, rule, the model
 //! whose decision was corrected), and the record of consumed episodes that makes relabelling
-//! idempotent and incremental.
+//! idempotent and incremental. [`measure_throughput`] times the whole read-decode-write for
+//! `unbolt bench relabel`.
 
+mod bench;
 mod error;
 mod extract;
 mod pool;
 
+pub use bench::{BenchLog, Throughput, measure_throughput};
 pub use error::{Error, Result};
 pub use extract::{Extracted, Provenance, RelabelConfig, Row, extract};
 pub use pool::{

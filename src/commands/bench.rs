@@ -3,11 +3,12 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Args, Subcommand};
 use unbolt_kinn::{Device, Fig8Config, run_fig8};
+use unbolt_relabel::{RelabelConfig, measure_throughput};
 
-use crate::progress::BenchBars;
+use crate::progress::{BenchBars, bar};
 
 /// Benchmarks that `unbolt bench` can run.
 #[derive(Debug, Subcommand)]
@@ -20,6 +21,11 @@ pub enum BenchCommand {
     /// thread count in its own process; beside PyTorch's figures when `--pytorch` names the
     /// JSON that bench/pytorch/bench.py wrote. Writes reports/throughput.{md,json}.
     Train(BenchTrainArgs),
+    /// Relabelling throughput: the whole read-decode-write of `unbolt relabel` over --logs into
+    /// a fresh pool, repeated; MB/s of MCAP input and rows/s, beside the Python pipeline's
+    /// figures on the same files when `--python` names the JSON that bench/relabel/relabel.py
+    /// wrote. Writes reports/relabel-throughput.{md,json}.
+    Relabel(BenchRelabelArgs),
 }
 
 /// Runs one benchmark.
@@ -27,6 +33,7 @@ pub fn run(cmd: &BenchCommand) -> Result<ExitCode> {
     match cmd {
         BenchCommand::Kinn(args) => bench_kinn(args),
         BenchCommand::Train(args) => bench_train(args),
+        BenchCommand::Relabel(args) => bench_relabel(args),
     }
 }
 
@@ -139,4 +146,158 @@ fn bench_train(args: &BenchTrainArgs) -> Result<ExitCode> {
     let (md_path, json_path) = unbolt_eval::write_report(&args.out, &args.name, &md, json)?;
     println!("{}\n{}", md_path.display(), json_path.display());
     Ok(ExitCode::SUCCESS)
+}
+
+/// Arguments of `unbolt bench relabel`.
+#[derive(Debug, Args)]
+pub struct BenchRelabelArgs {
+    /// An episode log, or a directory searched for .mcap files (subdirectories too).
+    #[arg(long)]
+    logs: PathBuf,
+    /// The Python pipeline's figures on the same logs (the JSON bench/relabel/relabel.py
+    /// wrote); refused when it measured other files.
+    #[arg(long)]
+    python: Option<PathBuf>,
+    /// Timed relabels, each into a fresh pool; the report gives their median and each.
+    #[arg(long, default_value_t = 3)]
+    repeats: usize,
+    /// Share of `confirmed` frames kept, in [0, 1] (the Python run must use the same).
+    #[arg(long, default_value_t = RelabelConfig::default().confirmed_rate)]
+    confirmed_rate: f64,
+    /// Directory of the report.
+    #[arg(long, default_value = "reports")]
+    out: PathBuf,
+    /// Report name (relabel-throughput → reports/relabel-throughput.{md,json}).
+    #[arg(long, default_value = "relabel-throughput")]
+    name: String,
+    /// Scratch directory for the pools (default: a new directory under the system's temporary
+    /// directory); each pool is removed after its repeat.
+    #[arg(long)]
+    work: Option<PathBuf>,
+}
+
+/// `unbolt bench relabel`.
+fn bench_relabel(args: &BenchRelabelArgs) -> Result<ExitCode> {
+    // Read the comparison first: a bad file fails before anything is measured.
+    let python = args
+        .python
+        .as_deref()
+        .map(unbolt_eval::RelabelRun::read)
+        .transpose()?;
+    let config = RelabelConfig {
+        confirmed_rate: args.confirmed_rate,
+        ..RelabelConfig::default()
+    };
+    let scratch = match &args.work {
+        Some(dir) => dir.clone(),
+        None => std::env::temp_dir().join(format!("unbolt-bench-relabel-{}", std::process::id())),
+    };
+    let progress = bar(args.repeats as u64, "repeats");
+    let measured = measure_throughput(&args.logs, &scratch, &config, args.repeats, &mut |d, _| {
+        progress.set_position(d as u64)
+    });
+    progress.finish_and_clear();
+    if args.work.is_none() {
+        let _ = std::fs::remove_dir_all(&scratch);
+    }
+    let t =
+        measured.with_context(|| format!("measuring relabelling of {}", args.logs.display()))?;
+    let median_s = unbolt_store::quantile(&t.samples_s, 0.5);
+    let s = &t.summary;
+    let rows = (s.vision_rows + s.force_rows) as u64;
+    let producer = unbolt_store::Producer::current();
+    let ours = unbolt_eval::RelabelRun {
+        implementation: "unbolt".into(),
+        versions: [
+            ("unbolt".to_string(), producer.version.clone()),
+            ("profile".to_string(), build_profile().to_string()),
+        ]
+        .into(),
+        commit: producer.commit.clone(),
+        cpu: cpu_model(),
+        command: std::env::args().collect::<Vec<_>>().join(" "),
+        confirmed_rate: config.confirmed_rate,
+        logs: t
+            .logs
+            .iter()
+            .map(|l| unbolt_eval::RelabelLog {
+                path: l.path.clone(),
+                bytes: l.bytes,
+                sha256: l.sha256.clone(),
+            })
+            .collect(),
+        input_bytes: t.input_bytes,
+        episodes: s.relabelled,
+        rows,
+        vision_rows: s.vision_rows as u64,
+        force_rows: s.force_rows as u64,
+        counts: s.rows.clone(),
+        median_s,
+        mb_per_s: t.input_bytes as f64 / 1e6 / median_s,
+        rows_per_s: rows as f64 / median_s,
+        samples_s: t.samples_s,
+    };
+    let python = match (python, args.python.as_deref()) {
+        (Some(run), Some(path)) => Some((run, path)),
+        _ => None,
+    };
+    let report = unbolt_eval::RelabelThroughputReport::new(ours, python)?;
+    let md = unbolt_eval::relabel_throughput_markdown(&report);
+    let json = serde_json::to_value(&report)?;
+    let (md_path, json_path) = unbolt_eval::write_report(&args.out, &args.name, &md, json)?;
+    let o = &report.ours;
+    println!(
+        "unbolt ({} build): {} logs, {:.2} MB, {} rows; median {:.3} s of {} repeats: {:.2} MB/s, \
+         {:.1} rows/s",
+        build_profile(),
+        o.logs.len(),
+        o.input_bytes as f64 / 1e6,
+        o.rows,
+        o.median_s,
+        o.samples_s.len(),
+        o.mb_per_s,
+        o.rows_per_s
+    );
+    if let (Some(p), Some(c)) = (&report.python, &report.comparison) {
+        println!(
+            "python: median {:.3} s: {:.2} MB/s, {:.1} rows/s; speed-up {:.2}x (goal {:.0}x: {})",
+            p.median_s,
+            p.mb_per_s,
+            p.rows_per_s,
+            c.speedup,
+            c.goal,
+            if c.met { "met" } else { "not met" }
+        );
+        if !c.same_rows {
+            eprintln!(
+                "warning: the row counts differ (ours vs python): {}",
+                c.row_differences.join("; ")
+            );
+        }
+    }
+    println!("{}\n{}", md_path.display(), json_path.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The profile this binary was built with: `debug` (our crates unoptimised, dependencies
+/// optimised) or `release`.
+fn build_profile() -> &'static str {
+    if cfg!(debug_assertions) {
+        "debug"
+    } else {
+        "release"
+    }
+}
+
+/// The CPU's model name from /proc/cpuinfo, as the Python script records it.
+fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|text| {
+            text.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string())
 }

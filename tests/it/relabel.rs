@@ -195,3 +195,126 @@ fn a_corrupt_log_is_named_and_the_pool_is_left_as_it_was() {
         );
     }
 }
+
+#[test]
+fn bench_relabel_reports_the_rows_relabel_writes_and_pairs_python_figures_on_the_same_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let logs = dir.path().join("runs/a");
+    line_run(dir.path(), &logs, 41, 3);
+    let reports = dir.path().join("reports");
+    let work = dir.path().join("work");
+    let bench = |python: Option<&Path>| {
+        let mut args = vec![
+            "bench",
+            "relabel",
+            "--logs",
+            path(&logs),
+            "--repeats",
+            "2",
+            "--confirmed-rate",
+            "1",
+            "--out",
+            path(&reports),
+            "--work",
+            path(&work),
+        ];
+        if let Some(p) = python {
+            args.extend(["--python", path(p)]);
+        }
+        unbolt(&args)
+    };
+    let printed = ok(&bench(None));
+    assert!(printed.contains("relabel-throughput.json"), "{printed}");
+    let read = || -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(reports.join("relabel-throughput.json")).unwrap())
+            .unwrap()
+    };
+    let report = read();
+    assert!(report["producer"]["version"].is_string(), "{report}");
+    assert!(report["python"].is_null() && report["comparison"].is_null());
+    let ours = &report["ours"];
+    assert_eq!(ours["implementation"], "unbolt");
+    assert!(ours["versions"]["profile"].is_string(), "{ours}");
+    // Every log with its size on disk and hash.
+    let mut on_disk = 0;
+    let listed = ours["logs"].as_array().unwrap();
+    assert_eq!(listed.len(), 3);
+    for l in listed {
+        let file = logs.join(l["path"].as_str().unwrap());
+        let bytes = std::fs::read(&file).unwrap();
+        assert_eq!(l["bytes"], bytes.len() as u64, "{l}");
+        assert_eq!(l["sha256"], unbolt_store::sha256_hex(&bytes), "{l}");
+        on_disk += bytes.len() as u64;
+    }
+    assert_eq!(ours["input_bytes"], on_disk);
+    assert_eq!(ours["episodes"], 3);
+    let samples = ours["samples_s"].as_array().unwrap();
+    assert_eq!(samples.len(), 2);
+    let median = ours["median_s"].as_f64().unwrap();
+    let mb_per_s = ours["mb_per_s"].as_f64().unwrap();
+    assert!((mb_per_s - on_disk as f64 / 1e6 / median).abs() < 1e-9 * mb_per_s.max(1.0));
+    // No pool is left behind.
+    assert_eq!(std::fs::read_dir(&work).unwrap().count(), 0);
+
+    // The rows are those `unbolt relabel` writes into a pool of the same logs.
+    let pool = dir.path().join("pool");
+    let summary = dir.path().join("summary.json");
+    ok(&unbolt(&[
+        "relabel",
+        "--logs",
+        path(&logs),
+        "--pool",
+        path(&pool),
+        "--confirmed-rate",
+        "1",
+        "--summary",
+        path(&summary),
+    ]));
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&summary).unwrap()).unwrap();
+    let written = rows(&pool).len() as u64;
+    assert!(written > 0, "no rows: {summary}");
+    assert_eq!(ours["rows"], written);
+    assert_eq!(ours["vision_rows"], summary["vision_rows"]);
+    assert_eq!(ours["force_rows"], summary["force_rows"]);
+    assert_eq!(ours["counts"], summary["rows"]);
+    assert!((ours["rows_per_s"].as_f64().unwrap() - written as f64 / median).abs() < 1e-6);
+
+    // Python's figures on the same files: the speed-up is its median over ours.
+    let mut python = ours.clone();
+    python["implementation"] = "python".into();
+    python["median_s"] = (median * 3.0).into();
+    python["counts"]["cross_modal"] = 10_000.into();
+    let python_json = dir.path().join("python.json");
+    std::fs::write(&python_json, serde_json::to_vec(&python).unwrap()).unwrap();
+    ok(&bench(Some(&python_json)));
+    let report = read();
+    let c = &report["comparison"];
+    let speedup = median * 3.0 / report["ours"]["median_s"].as_f64().unwrap();
+    assert!(
+        (c["speedup"].as_f64().unwrap() - speedup).abs() < 1e-9,
+        "{c}"
+    );
+    assert_eq!(c["goal"], 5.0);
+    assert_eq!(c["met"], speedup >= 5.0);
+    assert_eq!(c["same_rows"], false);
+    assert!(
+        c["row_differences"][0]
+            .as_str()
+            .unwrap()
+            .starts_with("cross_modal:"),
+        "{c}"
+    );
+    assert_eq!(report["python"]["implementation"], "python");
+
+    // Other files (one hash changed) are refused, naming the Python JSON.
+    python["logs"][0]["sha256"] = "0".repeat(64).into();
+    std::fs::write(&python_json, serde_json::to_vec(&python).unwrap()).unwrap();
+    let out = bench(Some(&python_json));
+    assert!(!out.status.success());
+    let err = crate::common::text(&out.stderr);
+    assert!(
+        err.contains("python.json") && err.contains("other logs"),
+        "{err}"
+    );
+}
