@@ -376,6 +376,7 @@ fn retrain_step(
     let last = marks.get(name).copied().unwrap_or(0);
     if rows < last + step.min_new_rows {
         return Ok(json!({
+            "network": name,
             "retrained": false,
             "reason": format!(
                 "the pool holds {rows} {name} training rows, {} new since the last retrain; \

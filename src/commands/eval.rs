@@ -474,7 +474,14 @@ fn eval_continual(args: &EvalContinualArgs) -> Result<ExitCode> {
         nights.push(serde_json::to_value(&s)?);
     }
     let how = format!(
-        "Measured by `unbolt eval continual --config {} --iterations {}`: iteration k is night          `iter-k` of the nightly job (`unbolt nightly`) in `{}`: {} single-screw episodes in the          perceiving cell (`unbolt run --scenario line`, `{}` scenes, a new seed per night) with          the models current at its start, then backward-correction relabelling into `{}`,          retraining of each network whose pool grew (replaying its original data) and the          promotion gate on a held-out line set. A task succeeds when its goal is observed; a          missed insertion is replanned (at most {} replans). The paper counted real tasks on the          line; these are simulated, and the task count is fixed per iteration.",
+        "Measured by `unbolt eval continual --config {} --iterations {}`: iteration k is night \
+         `iter-k` of the nightly job (`unbolt nightly`) in `{}`: {} single-screw episodes in the \
+         perceiving cell (`unbolt run --scenario line`, `{}` scenes, a new seed per night) with \
+         the models current at its start, then backward-correction relabelling into `{}`, \
+         retraining of each network whose pool grew (replaying its original data) and the \
+         promotion gate on a held-out line set. A task succeeds when its goal is observed; a \
+         missed insertion is replanned (at most {} replans). The paper counted real tasks on the \
+         line; these are simulated, and the task count is fixed per iteration.",
         args.config.display(),
         args.iterations,
         cfg.runs.display(),
