@@ -318,3 +318,60 @@ fn bench_relabel_reports_the_rows_relabel_writes_and_pairs_python_figures_on_the
         "{err}"
     );
 }
+
+#[test]
+fn a_relabel_killed_at_any_point_is_completed_by_the_next_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("runs/a");
+    line_run(dir.path(), &run, 41, 6);
+    let whole = dir.path().join("pool-whole");
+    relabel(&run, &whole);
+    let want = rows(&whole);
+    assert!(!want.is_empty());
+
+    // Killed (SIGKILL) once each point is reached: the pool directory made, the provenance
+    // file written (the dataset not yet committed), the manifest committed (`pool.json` maybe
+    // not yet written). Each kill leaves a pool that opens, or no committed rows at all.
+    let pool = dir.path().join("pool-killed");
+    let provenance =
+        |p: &Path| std::fs::read_dir(p.join("provenance")).is_ok_and(|mut d| d.next().is_some());
+    type Reached<'a> = Box<dyn Fn() -> bool + 'a>;
+    let points: [(&str, Reached<'_>); 3] = [
+        ("pool created", Box::new(|| pool.exists())),
+        ("provenance written", Box::new(|| provenance(&pool))),
+        (
+            "manifest committed",
+            Box::new(|| pool.join("manifest.json").exists()),
+        ),
+    ];
+    for (what, reached) in &points {
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_unbolt"))
+            .args(["relabel", "--logs", path(&run), "--pool", path(&pool)])
+            .args(["--confirmed-rate", "1"])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        while !reached() && child.try_wait().unwrap().is_none() {
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+        let finished = child.try_wait().unwrap().is_some();
+        let _ = child.kill();
+        let _ = child.wait();
+        eprintln!(
+            "killed at: {what}{}",
+            if finished { " (had finished)" } else { "" }
+        );
+        if pool.join("manifest.json").exists() {
+            unbolt_datasets::verify_dataset(&pool).unwrap();
+        }
+    }
+    let out = relabel(&run, &pool);
+    assert!(out.contains("6 logs:"), "{out}");
+    assert_eq!(rows(&pool), want);
+    unbolt_datasets::verify_dataset(&pool).unwrap();
+    // And once more: nothing to add.
+    let again = relabel(&run, &pool);
+    assert!(again.contains("0 relabelled"), "{again}");
+    assert_eq!(rows(&pool), want);
+}
