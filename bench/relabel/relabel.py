@@ -90,9 +90,19 @@ def unit_f64(h: int) -> float:
     return (h >> 11) * (1.0 / (1 << 53))
 
 
-def split_of(sha256: str, sequence: int) -> str:
+def draw_key(metadata: dict) -> str:
+    # relabel/src/extract.rs `draw_key`: the metadata without the producer stamp.
+    text = "".join(
+        f"{k}={v}\n"
+        for k, v in sorted(metadata.items())
+        if k not in ("producer", "commit", "version")
+    )
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def split_of(key: str, sequence: int) -> str:
     # datasets/src/distribution.rs `Split::assign`.
-    u = unit_f64(mix64(of_text(0x0073_706C_6974, sha256) ^ 0x5151_7A7A_0000_0001, sequence))
+    u = unit_f64(mix64(of_text(0x0073_706C_6974, key) ^ 0x5151_7A7A_0000_0001, sequence))
     if u < SPLITS[0]:
         return "train"
     if u < SPLITS[0] + SPLITS[1]:
@@ -275,7 +285,8 @@ def extract(path: Path, sha256: str, metadata: dict, messages: list[Message], ra
     except (KeyError, ValueError):
         unit_m = DEPTH_UNIT_M
     run, file = path.parent.name, path.name
-    episode_seed = of_text(0x0072_656C_6162_656C, sha256)
+    key = draw_key(metadata)
+    episode_seed = of_text(0x0072_656C_6162_656C, key)
     counts: dict[str, int] = {}
     vision, force, prov = [], [], []
 
@@ -329,21 +340,21 @@ def extract(path: Path, sha256: str, metadata: dict, messages: list[Message], ra
                     rule = "confirmed"
                 tool = bad.four(m, bad.field(m, "tool_offset"), "tool_offset")
                 row, p = vision_row(
-                    bad, m, colors, depths, unit_m, arrival, tool, z_m, rule, run, file, sha256
+                    bad, m, colors, depths, unit_m, arrival, tool, z_m, rule, run, file, sha256, key
                 )
                 count(rule)
                 vision.append(row)
                 prov.append(p)
             elif kind == "trace":
                 tool = bad.four(m, bad.field(m, "tool_offset"), "tool_offset")
-                row, p = force_row(bad, m, wrenches, arrival, tool, run, file, sha256)
+                row, p = force_row(bad, m, wrenches, arrival, tool, run, file, sha256, key)
                 count("verified_pose")
                 force.append(row)
                 prov.append(p)
     return vision, force, prov, counts
 
 
-def vision_row(bad, m, colors, depths, unit_m, arrival, tool, z_m, rule, run, file, sha256):
+def vision_row(bad, m, colors, depths, unit_m, arrival, tool, z_m, rule, run, file, sha256, key):
     seq = bad.count(m, "color_sequence")
     color = colors.get(seq)
     if color is None:
@@ -376,7 +387,7 @@ def vision_row(bad, m, colors, depths, unit_m, arrival, tool, z_m, rule, run, fi
     row = {
         "sample_id": sample_id,
         "source": f"relabel:{rule}",
-        "split": split_of(sha256, seq),
+        "split": split_of(key, seq),
         "image_png": png_bytes(image),
         "image_width": image.width,
         "image_height": image.height,
@@ -405,7 +416,7 @@ def vision_row(bad, m, colors, depths, unit_m, arrival, tool, z_m, rule, run, fi
     return row, p
 
 
-def force_row(bad, m, wrenches, arrival, tool, run, file, sha256):
+def force_row(bad, m, wrenches, arrival, tool, run, file, sha256, key):
     first = bad.count(m, "first_wrench_sequence")
     samples = bad.count(m, "samples")
     wrench = np.empty((samples, 6), dtype=np.float32)
@@ -430,7 +441,7 @@ def force_row(bad, m, wrenches, arrival, tool, run, file, sha256):
     row = {
         "sample_id": sample_id,
         "source": "relabel:verified_pose",
-        "split": split_of(sha256, first),
+        "split": split_of(key, first),
         "steps": samples,
         "wrench": wrench,
         "dx_m": arrival[0] - tool[0],

@@ -48,8 +48,8 @@ use crate::error::{Error, Result};
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RelabelConfig {
-    /// Share of `confirmed` frames kept (drawn per frame from the episode's hash: the same
-    /// log always keeps the same frames).
+    /// Share of `confirmed` frames kept (drawn per frame from the episode's [`draw_key`]: the
+    /// same episode keeps the same frames, whichever build ran it).
     pub confirmed_rate: f64,
     /// Splits of the pool rows (drawn per row from its id).
     pub splits: SplitFractions,
@@ -220,6 +220,20 @@ fn by_sequence<'r>(record: &'r EpisodeRecord, topic: &'r str) -> BTreeMap<u32, &
     record.topic(topic).map(|m| (m.sequence, m)).collect()
 }
 
+/// What the relabeller's draws (which confirmed frames are kept, each row's split) are keyed
+/// on: SHA-256 of the episode's metadata (`key=value` lines, in key order) without the
+/// producer stamp (`producer`, `commit`, `version`), so that two builds that ran the same
+/// episode relabel it alike.
+pub fn draw_key(record: &EpisodeRecord) -> String {
+    let text: String = record
+        .metadata
+        .iter()
+        .filter(|(k, _)| !matches!(k.as_str(), "producer" | "commit" | "version"))
+        .map(|(k, v)| format!("{k}={v}\n"))
+        .collect();
+    unbolt_store::sha256_hex(text.as_bytes())
+}
+
 /// Relabels one episode: `path` names it in errors, `sha256` is its content hash.
 pub fn extract(
     path: &Path,
@@ -263,7 +277,8 @@ pub fn extract(
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
-    let episode_seed = seed::of_text(0x0072_656c_6162_656c, sha256);
+    let key = draw_key(record);
+    let episode_seed = seed::of_text(0x0072_656c_6162_656c, &key);
     let mut out = Extracted::default();
     let mut count = |key: &str| *out.counts.entry(key.to_string()).or_insert(0) += 1;
     let mut rows = Vec::new();
@@ -326,7 +341,7 @@ pub fn extract(
                         arrival,
                         tool,
                         z_m,
-                        (rule, &run, &file, sha256, config),
+                        (rule, &run, &file, sha256, &key, config),
                     )?;
                     count(rule);
                     rows.push(row);
@@ -339,7 +354,7 @@ pub fn extract(
                         &wrenches,
                         arrival,
                         tool,
-                        ("verified_pose", &run, &file, sha256, config),
+                        ("verified_pose", &run, &file, sha256, &key, config),
                     )?;
                     count("verified_pose");
                     rows.push(row);
@@ -353,7 +368,15 @@ pub fn extract(
 }
 
 /// The rule, run, file, episode hash and settings of a row.
-type RowContext<'a> = (&'static str, &'a str, &'a str, &'a str, &'a RelabelConfig);
+/// A row's rule, run, file, log SHA-256, draw key ([`draw_key`]) and the settings.
+type RowContext<'a> = (
+    &'static str,
+    &'a str,
+    &'a str,
+    &'a str,
+    &'a str,
+    &'a RelabelConfig,
+);
 
 fn provenance(
     path: &Path,
@@ -362,7 +385,7 @@ fn provenance(
     sample_id: &str,
     sequence: u32,
     verified: &'static str,
-    (rule, run, file, sha256, _): RowContext<'_>,
+    (rule, run, file, sha256, _, _): RowContext<'_>,
 ) -> Result<Provenance> {
     let model = field(path, m, "model")?;
     let text = |k: &str| model[k].as_str().unwrap_or_default().to_string();
@@ -384,9 +407,9 @@ fn provenance(
     })
 }
 
-fn split_of(sha256: &str, sequence: u32, config: &RelabelConfig) -> Split {
+fn split_of(key: &str, sequence: u32, config: &RelabelConfig) -> Split {
     Split::assign(
-        seed::of_text(0x0073_706c_6974, sha256),
+        seed::of_text(0x0073_706c_6974, key),
         u64::from(sequence),
         &config.splits,
     )
@@ -444,7 +467,7 @@ fn vision_row(
         yaw_rad: yaw,
     }
     .with_yaw_modulo(class.yaw_period_rad());
-    let (_, _, _, sha256, config) = context;
+    let (_, _, _, sha256, key, config) = context;
     let sample_id = format!(
         "vision-relabel-{}-{seq:07}",
         &sha256[..16.min(sha256.len())]
@@ -476,7 +499,7 @@ fn vision_row(
     let sample = VisionSample {
         sample_id,
         source: format!("relabel:{}", context.0),
-        split: split_of(sha256, seq, config),
+        split: split_of(key, seq, config),
         image,
         depth,
         labels,
@@ -531,7 +554,7 @@ fn force_row(
         yaw_rad: number(path, m, &est["yaw"], "misalignment.yaw")?,
     };
     let seated = has_symbol(m, "clamped");
-    let (_, _, _, sha256, config) = context;
+    let (_, _, _, sha256, key, config) = context;
     let sample_id = format!(
         "force-relabel-{}-{first:07}",
         &sha256[..16.min(sha256.len())]
@@ -548,7 +571,7 @@ fn force_row(
     let sample = ForceSample {
         sample_id,
         source: format!("relabel:{}", context.0),
-        split: split_of(sha256, first, config),
+        split: split_of(key, first, config),
         wrench,
         labels: ForceLabels {
             misalignment,
@@ -564,4 +587,48 @@ fn force_row(
         generated: None,
     };
     Ok(Row::Force(Box::new(sample), provenance))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(pairs: &[(&str, &str)]) -> EpisodeRecord {
+        EpisodeRecord {
+            metadata: pairs
+                .iter()
+                .map(|(k, v)| (k.to_string(), v.to_string()))
+                .collect(),
+            messages: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn the_draw_key_ignores_the_producer_stamp_and_nothing_else() {
+        let a = record(&[
+            ("seed", "3"),
+            ("episode", "0"),
+            ("commit", "aaa"),
+            ("producer", "x"),
+        ]);
+        let b = record(&[
+            ("seed", "3"),
+            ("episode", "0"),
+            ("commit", "bbb"),
+            ("version", "9"),
+        ]);
+        let c = record(&[
+            ("seed", "4"),
+            ("episode", "0"),
+            ("commit", "aaa"),
+            ("producer", "x"),
+        ]);
+        assert_eq!(draw_key(&a), draw_key(&b));
+        assert_ne!(draw_key(&a), draw_key(&c));
+        // The text hashed: `key=value` lines in key order (the Python port does the same).
+        assert_eq!(
+            draw_key(&a),
+            unbolt_store::sha256_hex(b"episode=0\nseed=3\n")
+        );
+    }
 }

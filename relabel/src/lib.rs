@@ -16,7 +16,7 @@ mod pool;
 
 pub use bench::{BenchLog, Throughput, measure_throughput};
 pub use error::{Error, Result};
-pub use extract::{Extracted, Provenance, RelabelConfig, Row, extract};
+pub use extract::{Extracted, Provenance, RelabelConfig, Row, draw_key, extract};
 pub use pool::{
     ConsumedEpisode, POOL_FILE, POOL_FORMAT, PoolRecord, RelabelSummary, log_files, pool_manifest,
     relabel,
