@@ -8,6 +8,7 @@
 //!   marks.json                 pool rows of each network at its last retrain
 //!   <night>/
 //!     config.toml              the resolved config (a rerun with another is refused)
+//!     producer.json            the build that started it (another build is refused)
 //!     episodes/                the night's MCAP logs (`unbolt run --scenario line`)
 //!     retrain-<network>/       the retraining run (`unbolt retrain`)
 //!     steps/<step>.json        written when a step finished: a rerun skips it
@@ -201,7 +202,25 @@ pub fn run_night_steps(
             dir.display()
         ))),
         Ok(_) => {}
-        Err(_) => write_atomic(&config_path, resolved.as_bytes())?,
+        Err(_) => {
+            // The producer first: the config's presence marks the night as started.
+            let producer = serde_json::to_string_pretty(&Producer::current())?;
+            write_atomic(&dir.join("producer.json"), producer.as_bytes())?;
+            write_atomic(&config_path, resolved.as_bytes())?;
+        }
+    }
+    // Finished steps are reused only by the code that finished them.
+    let producer_path = dir.join("producer.json");
+    let recorded: Option<Producer> = std::fs::read_to_string(&producer_path)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok());
+    if recorded.as_ref() != Some(&Producer::current()) {
+        bail!(
+            "{}: night `{night}` was started by {}, not by this build ({}); name another night",
+            dir.display(),
+            recorded.map_or_else(|| "code that recorded no producer".to_string(), |p| p.id()),
+            Producer::current().id()
+        );
     }
     let mut summary = NightSummary {
         night: night.to_string(),

@@ -72,16 +72,7 @@ pub struct RelabelRun {
 impl RelabelRun {
     /// Reads the Python script's JSON.
     pub fn read(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Read {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        serde_json::from_str(&text).map_err(|source| Error::Parse {
-            path: path.to_path_buf(),
-            line: source.line(),
-            column: source.column(),
-            source,
-        })
+        crate::report::read_json(path)
     }
 }
 

@@ -41,3 +41,18 @@ pub fn write_report(
     write_atomic(&md_path, md.as_bytes())?;
     Ok((md_path, json_path))
 }
+
+/// Reads a JSON file another program wrote (a comparison's figures); an error names the file
+/// and, for bad JSON, the line and column.
+pub(crate) fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T> {
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    serde_json::from_str(&text).map_err(|source| Error::Parse {
+        path: path.to_path_buf(),
+        line: source.line(),
+        column: source.column(),
+        source,
+    })
+}

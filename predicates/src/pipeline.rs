@@ -164,7 +164,7 @@ where
 }
 
 /// Trains the network of `cfg` on prepared splits under an opened, unfinished run (from
-/// `cfg.init_from()` when set), then calibrates and publishes it: the part of
+/// `previous`, the model `cfg.init_from()` names, when set), then calibrates and publishes it: the part of
 /// [`train_and_publish`] that does not care where the samples came from.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn train_prepared<M: Modality>(
@@ -178,10 +178,6 @@ pub(crate) fn train_prepared<M: Modality>(
     started: Instant,
 ) -> Result<RunSummary> {
     let run_dir = run.path();
-    let previous = match previous {
-        Some(p) => Some(p),
-        None => read_init::<M>(cfg)?,
-    };
     let devices = Devices::of(device);
     let (arch, norm) = match &previous {
         Some((_, card, _)) => {

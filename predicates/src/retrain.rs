@@ -484,10 +484,11 @@ pub fn retrain<M: Modality>(
     cfg.check_metrics::<M>()?;
     let (store, family, version) = resolve_from(request.from)?;
     let from_dir = store.version_dir(&family, &version);
-    let card = Card::<M::Body>::read(&from_dir).map_err(|e| Error::InitFrom {
-        path: from_dir.clone(),
-        source: Box::new(e.into()),
-    })?;
+    let (card, weights) =
+        Card::<M::Body>::read_with_weights(&from_dir).map_err(|e| Error::InitFrom {
+            path: from_dir.clone(),
+            source: Box::new(e.into()),
+        })?;
     let mut network: M::Config =
         serde_json::from_value(card.header.config.clone()).map_err(|e| Error::BadModelDir {
             path: from_dir.clone(),
@@ -608,8 +609,20 @@ pub fn retrain<M: Modality>(
             replay_train = parts.train.len() - pool_train.len(),
             "retraining"
         );
+        let previous = (
+            from_dir.join(unbolt_cards::WEIGHTS_FILE),
+            card.clone(),
+            weights,
+        );
         train_prepared::<M>(
-            &network, None, &run, parts, dataset, device, options, started,
+            &network,
+            Some(previous),
+            &run,
+            parts,
+            dataset,
+            device,
+            options,
+            started,
         )?
     };
     let candidate = summary

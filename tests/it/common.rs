@@ -38,3 +38,22 @@ pub fn ok(out: &Output) -> String {
 pub fn json(out: &Output) -> serde_json::Value {
     serde_json::from_str(&ok(out)).expect("stdout is JSON")
 }
+
+/// Starts `unbolt` with `args` from the workspace root, waits until `reached()` (or until it
+/// exits on its own) and kills it (SIGKILL). Returns whether it had already finished.
+pub fn kill_when(args: &[&str], reached: &dyn Fn() -> bool) -> bool {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_unbolt"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("start unbolt");
+    while !reached() && child.try_wait().expect("poll unbolt").is_none() {
+        std::thread::sleep(std::time::Duration::from_millis(1));
+    }
+    let finished = child.try_wait().expect("poll unbolt").is_some();
+    let _ = child.kill();
+    let _ = child.wait();
+    finished
+}

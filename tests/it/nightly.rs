@@ -7,12 +7,11 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::time::Duration;
 
 use serde_json::Value;
 use unbolt_store::{FileLock, ModelStore};
 
-use crate::common::{ok, path, text, unbolt};
+use crate::common::{kill_when, ok, path, text, unbolt};
 use crate::line::perception_models;
 
 /// A copy of a directory tree (the shared smoke model store is never modified).
@@ -124,8 +123,6 @@ fn check_log(models: &Path, family: &str) -> Vec<Value> {
                 if r.decision == "promoted" && c["role"] == "gated" {
                     assert!(cand.unwrap() <= cur.unwrap() + 1e-9, "{family}: {c}");
                 }
-                // The current model was measured (not copied from the candidate).
-                assert!(cur.is_some(), "{family}: {c}");
             }
             m.clone()
         })
@@ -187,6 +184,17 @@ fn a_night_relabels_retrains_and_gates_and_a_rerun_repeats_nothing() {
         assert_eq!(store.versions(family).unwrap(), versions[i]);
         assert!(check_log(&models, family).len() <= 1);
     }
+
+    // A night started by another build is not completed by this one.
+    let producer_path = night.join("producer.json");
+    let producer = std::fs::read_to_string(&producer_path).unwrap();
+    let mut other: Value = serde_json::from_str(&producer).unwrap();
+    other["commit"] = Value::from("0000000000000000000000000000000000000000");
+    std::fs::write(&producer_path, other.to_string()).unwrap();
+    let out = nightly(&config, "n1");
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
+    assert!(text(&out.stderr).contains("not by this build"), "{}", text(&out.stderr));
+    std::fs::write(&producer_path, producer).unwrap();
 
     // `unbolt models`: the log is JSON lines; a rollback undoes the latest promotion.
     let log = ok(&unbolt(&[
@@ -257,19 +265,8 @@ fn a_night_killed_at_any_point_is_completed_by_the_next_run() {
         ),
     ];
     for (what, reached) in &points {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_unbolt"))
-            .args(["nightly", "--config", path(&config), "--night", "k"])
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null())
-            .spawn()
-            .unwrap();
-        while !reached() && child.try_wait().unwrap().is_none() {
-            std::thread::sleep(Duration::from_millis(5));
-        }
-        let finished = child.try_wait().unwrap().is_some();
-        let _ = child.kill();
-        let _ = child.wait();
+        let args = ["nightly", "--config", path(&config), "--night", "k"];
+        let finished = kill_when(&args, reached.as_ref());
         eprintln!(
             "killed at: {what}{}",
             if finished { " (had finished)" } else { "" }

@@ -9,7 +9,7 @@ use std::path::Path;
 use unbolt_datasets::{ForceSample, SampleSet, VisionSample};
 use unbolt_runtime::episode::read_episode;
 
-use crate::common::{ok, path, unbolt};
+use crate::common::{kill_when, ok, path, unbolt};
 use crate::line::perception_models;
 
 /// Runs `episodes` line episodes with a lenient sleeve (so that smoke-trained networks still
@@ -345,19 +345,11 @@ fn a_relabel_killed_at_any_point_is_completed_by_the_next_run() {
         ),
     ];
     for (what, reached) in &points {
-        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_unbolt"))
-            .args(["relabel", "--logs", path(&run), "--pool", path(&pool)])
-            .args(["--confirmed-rate", "1"])
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null())
-            .spawn()
-            .unwrap();
-        while !reached() && child.try_wait().unwrap().is_none() {
-            std::thread::sleep(std::time::Duration::from_millis(1));
-        }
-        let finished = child.try_wait().unwrap().is_some();
-        let _ = child.kill();
-        let _ = child.wait();
+        let args = ["relabel", "--logs", path(&run), "--pool", path(&pool)];
+        let finished = kill_when(
+            &[&args[..], &["--confirmed-rate", "1"]].concat(),
+            reached.as_ref(),
+        );
         eprintln!(
             "killed at: {what}{}",
             if finished { " (had finished)" } else { "" }
