@@ -193,7 +193,11 @@ fn a_night_relabels_retrains_and_gates_and_a_rerun_repeats_nothing() {
     std::fs::write(&producer_path, other.to_string()).unwrap();
     let out = nightly(&config, "n1");
     assert_eq!(out.status.code(), Some(1), "{}", text(&out.stderr));
-    assert!(text(&out.stderr).contains("not by this build"), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("not by this build"),
+        "{}",
+        text(&out.stderr)
+    );
     std::fs::write(&producer_path, producer).unwrap();
 
     // `unbolt models`: the log is JSON lines; a rollback undoes the latest promotion.
