@@ -266,3 +266,140 @@ fn eval_fusion_writes_the_three_rows_beside_the_papers() {
     }
     assert!(json["producer"].is_object());
 }
+
+/// Copies a model store (the perception models) so that a test can add families to it.
+fn copy_store(from: &Path, to: &Path) {
+    for entry in std::fs::read_dir(from).unwrap() {
+        let entry = entry.unwrap();
+        let target = to.join(entry.file_name());
+        if entry.file_type().unwrap().is_dir() {
+            std::fs::create_dir_all(&target).unwrap();
+            copy_store(&entry.path(), &target);
+        } else {
+            std::fs::copy(entry.path(), target).unwrap();
+        }
+    }
+}
+
+/// Every configuration a line episode sent is checked here, outside the runtime: its joint
+/// values are within the robot's limits and its forward kinematics reaches the logged target;
+/// the runtime's checks of rules 15, 16 and 24 ran and none found a breach.
+fn check_motions(out: &Path, episodes: usize, solver: &str) {
+    let sau = unbolt_kinematics::Robot::sau();
+    let mau = unbolt_kinematics::Robot::mau();
+    let mut executed = 0;
+    let mut checked = [0u64; 3];
+    for record in records(out, episodes) {
+        for m in record.topic("/cell/motion") {
+            let d = &m.data;
+            let config: Vec<f64> = d["config"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect();
+            if d["executed"] == false {
+                assert_eq!(d["verified"], false, "{d}");
+                continue;
+            }
+            assert_eq!(d["verified"], true, "{d}");
+            assert_eq!(
+                d["solver"].as_str().unwrap().split('+').next(),
+                Some(solver)
+            );
+            let robot = if d["robot"] == "sau" { &sau } else { &mau };
+            for (q, lim) in config.iter().zip(robot.limits()) {
+                assert!(lim.contains(*q), "{d}");
+            }
+            let t: Vec<f64> = d["target"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| v.as_f64().unwrap())
+                .collect();
+            let target = unbolt_kinematics::pose_from_xyz_rpy([t[0], t[1], t[2], t[3], t[4], t[5]]);
+            let reached = robot.fk(&config).unwrap();
+            let (dp, da) = unbolt_kinematics::pose_error(&reached, &target);
+            assert!(dp < 2e-4 && da < 2e-3, "{dp} m {da} rad: {d}");
+            executed += 1;
+        }
+        // The runtime's rules were checked (the messages count the checks since the last
+        // one), and none was breached.
+        for (i, rule) in [15u64, 16, 24].into_iter().enumerate() {
+            for m in record.topic("/world/rule_checks") {
+                for r in m.data["rules"].as_array().unwrap() {
+                    if r["rule"].as_u64() == Some(rule) {
+                        checked[i] += r["checked"].as_u64().unwrap();
+                        assert_eq!(r["violated"].as_u64(), Some(0), "rule {rule}: {r}");
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        checked.iter().all(|&c| c >= 1),
+        "checks of rules 15, 16, 24: {checked:?}"
+    );
+    assert!(executed >= episodes, "{executed} configurations executed");
+    for i in 0..episodes {
+        let text = std::fs::read_to_string(out.join(format!("episode-{i:04}.json"))).unwrap();
+        let outcome: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(outcome["reach"]["executed_unverified"], 0, "{outcome}");
+        assert!(
+            outcome["reach"]["executed"].as_u64().unwrap() >= 1,
+            "{outcome}"
+        );
+    }
+}
+
+#[test]
+fn every_configuration_a_line_episode_sends_reaches_its_target_within_the_limits() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("line");
+    run_line(&out, "5");
+    check_motions(&out, 3, "closed_form");
+}
+
+#[test]
+fn line_episodes_move_both_robots_with_their_kinn_models() {
+    let dir = tempfile::tempdir().unwrap();
+    let models = dir.path().join("models");
+    std::fs::create_dir_all(&models).unwrap();
+    copy_store(perception_models(), &models);
+    for scenario in ["sau-wbc", "mau-dc"] {
+        ok(&unbolt(&[
+            "train",
+            "kinn",
+            "--config",
+            &format!("experiments/kinn/{scenario}.smoke.toml"),
+            "--run-dir",
+            path(&dir.path().join(format!("run-{scenario}"))),
+            "--models",
+            path(&models),
+        ]));
+    }
+    let config = dir.path().join("line.toml");
+    std::fs::write(
+        &config,
+        "screws = [2, 2]\n[reach]\nsau_kinn = \"kinn-sau-wbc/v1\"\nmau_kinn = \"kinn-mau-dc/v1\"\n",
+    )
+    .unwrap();
+    let out = dir.path().join("line");
+    ok(&unbolt(&[
+        "run",
+        "--scenario",
+        "line",
+        "--config",
+        path(&config),
+        "--models",
+        path(&models),
+        "--episodes",
+        "2",
+        "--out",
+        path(&out),
+    ]));
+    check_motions(&out, 2, "kinn");
+    let record = read_episode(&out.join("episode-0000.mcap")).unwrap();
+    assert!(record.metadata["models"].contains("kinn-sau-wbc"));
+    assert!(record.metadata["models"].contains("kinn-mau-dc"));
+}

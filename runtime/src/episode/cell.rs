@@ -16,7 +16,9 @@
 //! Every frame, trace, reading, fusion step and insertion is logged; the simulator's truth
 //! behind each frame and trace goes to `/sim/truth`, for evaluation only.
 
+use std::cell::RefCell;
 use std::collections::BTreeMap;
+use std::rc::Rc;
 
 use base64::Engine as _;
 use serde::{Deserialize, Serialize};
@@ -29,10 +31,12 @@ use unbolt_sim::{
 };
 use unbolt_world::{Atom, Command, ContingencyWorld, Observation, StateSource, Step, World};
 
+use super::checks::{Audit, CellChecks, Key, Shared, View, key_of, stage_of};
 use super::log::SIM_EPOCH_NS;
+use super::reach::{Reach, ReachCounts, Stage};
 use super::schemas::{
-    CAMERA_CALIBRATION, CAMERA_COLOR, CAMERA_DEPTH, FORCE, FUSION, INSERTION, TRUTH, Topic, VISION,
-    WRENCH,
+    CAMERA_CALIBRATION, CAMERA_COLOR, CAMERA_DEPTH, FORCE, FUSION, INSERTION, MOTION, TRUTH, Topic,
+    VISION, WRENCH,
 };
 use crate::error::{Error, Result};
 use crate::perception::Perception;
@@ -142,6 +146,8 @@ struct Engagement {
     /// How far the tool has moved since, in the same components.
     applied: [f64; 4],
     filter: PoseKalman,
+    /// Readings the filter accepted since arrival.
+    accepted: u32,
     /// Its number within the episode (from 1), logged with every reading.
     number: u64,
 }
@@ -162,7 +168,9 @@ pub struct PerceivedCell<'p> {
     seed: u64,
     draws: u64,
     arrivals: u64,
-    engaged: BTreeMap<(String, String), Engagement>,
+    engaged: BTreeMap<Key, Engagement>,
+    /// The kinematics and what the runtime's checks read.
+    shared: Rc<RefCell<Shared>>,
     vision_sensor: PoseSensor,
     force_sensor: PoseSensor,
     /// Messages per channel written so far (the cell is the only writer of its channels, so
@@ -213,12 +221,13 @@ fn stamp(t_ns: u64) -> Value {
 }
 
 impl<'p> PerceivedCell<'p> {
-    /// The cell over a scripted world, perceiving with `perception`; `seed` drives every
-    /// scene and trace it draws.
+    /// The cell over a scripted world, perceiving with `perception` and moving its robots
+    /// through `reach`; `seed` drives every scene and trace it draws.
     pub fn new(
         inner: ContingencyWorld,
         world: &World,
         perception: &'p Perception,
+        reach: Reach,
         config: &CellConfig,
         seed: u64,
     ) -> Result<Self> {
@@ -240,6 +249,7 @@ impl<'p> PerceivedCell<'p> {
             draws: 0,
             arrivals: 0,
             engaged: BTreeMap::new(),
+            shared: Shared::new(reach),
             vision_sensor,
             force_sensor,
             sequences: BTreeMap::new(),
@@ -251,6 +261,33 @@ impl<'p> PerceivedCell<'p> {
     /// What the perception did so far.
     pub fn counts(&self) -> PerceptionCounts {
         self.counts
+    }
+
+    /// What the kinematic side did so far.
+    pub fn reach_counts(&self) -> ReachCounts {
+        self.shared.borrow().reach.counts()
+    }
+
+    /// The runtime's checks of rules 15, 16 and 24 over this cell, for the monitor.
+    pub fn checks(&self) -> CellChecks {
+        CellChecks {
+            shared: Rc::clone(&self.shared),
+            world: self.world.clone(),
+        }
+    }
+
+    /// Publishes what the checks know of `key`'s engagement (nothing when it ended).
+    fn publish(&mut self, key: &Key) {
+        let view = self.engaged.get(key).map(|e| View {
+            applied: e.applied,
+            accepted: e.accepted,
+            finite: e.filter.mean().iter().all(|v| v.is_finite()),
+        });
+        let mut shared = self.shared.borrow_mut();
+        match view {
+            Some(v) => shared.views.insert(key.clone(), v),
+            None => shared.views.remove(key),
+        };
     }
 
     /// The messages emitted since the last call.
@@ -314,19 +351,90 @@ impl<'p> PerceivedCell<'p> {
                 arrival,
                 applied: [0.0; 4],
                 filter,
+                accepted: 0,
                 number: self.arrivals,
             },
         );
+        self.publish(&(robot.to_string(), screw.to_string()));
         Ok(())
     }
 
-    /// Moves the tool to the filter's mean; returns the correction.
-    fn follow(engagement: &mut Engagement) -> [f64; 4] {
+    /// Moves the tool to the filter's mean when that target is solved and verified (rule 24;
+    /// a refused correction leaves the tool where it is); returns the correction made.
+    fn follow(&mut self, key: &Key, t: u64) -> Result<[f64; 4]> {
+        let engagement = self.engaged.get(key).expect("following an engagement");
         let mean = engagement.filter.mean();
         let target: [f64; 4] = std::array::from_fn(|i| mean[i]);
-        let correction = std::array::from_fn(|i| target[i] - engagement.applied[i]);
+        let applied = engagement.applied;
+        let planned = {
+            let mut shared = self.shared.borrow_mut();
+            let pose = shared.reach.target(&key.0, &key.1, target, Stage::Aim);
+            match pose {
+                Some(pose) => {
+                    let planned = shared.reach.plan(&key.0, &pose)?;
+                    if planned.verified {
+                        shared.reach.execute(&planned)?;
+                    }
+                    Some(planned)
+                }
+                None => None,
+            }
+        };
+        let moved = planned.as_ref().is_none_or(|p| p.verified);
+        if let Some(p) = &planned {
+            self.emit(MOTION, t, p.message(&key.1, Stage::Aim, p.verified));
+        }
+        if !moved {
+            return Ok([0.0; 4]);
+        }
+        let engagement = self.engaged.get_mut(key).expect("following an engagement");
         engagement.applied = target;
-        correction
+        self.publish(key);
+        Ok(std::array::from_fn(|i| target[i] - applied[i]))
+    }
+
+    /// Sends the configuration of a primitive that moves the tool: the one rule 24's check
+    /// verified before dispatch when there is one, else planned now; refused unless verified.
+    fn move_for(&mut self, step: &unbolt_world::AssignedStep) -> std::result::Result<(), String> {
+        let (Some(stage), Some(key)) = (
+            stage_of(&self.world, &step.step.action),
+            key_of(&self.world, step),
+        ) else {
+            return Ok(());
+        };
+        let planned = {
+            let mut shared = self.shared.borrow_mut();
+            if !shared.reach.moves(&key.0) {
+                return Ok(());
+            }
+            let checked = match shared.planned.take() {
+                Some((k, s, p)) if k == key && s == stage => Some(p),
+                _ => None,
+            };
+            let planned = match checked {
+                Some(p) => Some(p),
+                None => shared.plan(&key, stage).map_err(|e| e.to_string())?,
+            };
+            if let Some(p) = &planned
+                && p.verified
+            {
+                shared.reach.execute(p).map_err(|e| e.to_string())?;
+            }
+            planned
+        };
+        let Some(planned) = planned else {
+            return Ok(());
+        };
+        self.emit(MOTION, 0, planned.message(&key.1, stage, planned.verified));
+        if planned.verified {
+            Ok(())
+        } else {
+            Err(format!(
+                "{}: not sent, its configuration fails verification: {}",
+                step.step,
+                planned.detail()
+            ))
+        }
     }
 
     fn fusion_message(
@@ -427,6 +535,23 @@ impl<'p> PerceivedCell<'p> {
                 "model": self.perception.vision_model(),
             }),
         );
+        let wants_depth = self
+            .perception
+            .vision
+            .card()
+            .body
+            .normalisation
+            .depth
+            .is_some();
+        self.shared.borrow_mut().audit = Some(Audit {
+            readings: 1,
+            missing: if wants_depth && depth_sequence.is_none() {
+                vec![format!("vision {number}: {}", CAMERA_DEPTH.name)]
+            } else {
+                Vec::new()
+            },
+            unresolved: 0,
+        });
         let p = self.world.bindings().predicates.clone();
         if !found {
             // No head in view: aim_v's effects are not observed.
@@ -451,7 +576,10 @@ impl<'p> PerceivedCell<'p> {
             e.tilt_y + engagement.applied[3],
         ];
         let innovation = engagement.filter.update(&self.vision_sensor, &measured)?;
-        let correction = Self::follow(engagement);
+        if innovation.accepted {
+            engagement.accepted += 1;
+        }
+        let correction = self.follow(&key, t)?;
         let step = FusionStep {
             sensor: "vision",
             measured,
@@ -459,7 +587,7 @@ impl<'p> PerceivedCell<'p> {
             disagreement: false,
             correction,
         };
-        let message = Self::fusion_message(robot, screw, &step, &engagement.filter);
+        let message = Self::fusion_message(robot, screw, &step, &self.engaged[&key].filter);
         self.emit(FUSION, t, message);
         Ok(())
     }
@@ -536,6 +664,8 @@ impl<'p> PerceivedCell<'p> {
         ];
         let innovation = engagement.filter.update(&self.force_sensor, &measured)?;
         let disagreement = !innovation.accepted;
+        // A force reading is kept either way: fused, or the estimate restarted from it.
+        engagement.accepted += 1;
         if disagreement {
             // Vision and force disagree: the contact is the direct measurement, so the
             // estimate restarts from the force reading alone.
@@ -551,7 +681,7 @@ impl<'p> PerceivedCell<'p> {
             engagement.filter = PoseKalman::new(&FUSED, &measured, &sigmas, &[0.0; 4])?
                 .with_gate(self.config.gate_chi2);
         }
-        let correction = Self::follow(engagement);
+        let correction = self.follow(&key, end)?;
         let step = FusionStep {
             sensor: "force",
             measured,
@@ -559,8 +689,17 @@ impl<'p> PerceivedCell<'p> {
             disagreement,
             correction,
         };
-        let message = Self::fusion_message(robot, screw, &step, &engagement.filter);
+        let message = Self::fusion_message(robot, screw, &step, &self.engaged[&key].filter);
         self.emit(FUSION, end, message);
+        self.shared.borrow_mut().audit = Some(Audit {
+            readings: 1,
+            missing: if first == 0 || wrench.is_empty() {
+                vec![format!("force {number}: {}", WRENCH.name)]
+            } else {
+                Vec::new()
+            },
+            unresolved: 0,
+        });
         Ok(())
     }
 
@@ -619,7 +758,9 @@ impl<'p> PerceivedCell<'p> {
             self.insertion(&robot, &screw)
         } else {
             if step.action == a.retreat {
-                self.engaged.remove(&(robot, screw));
+                let key = (robot, screw);
+                self.engaged.remove(&key);
+                self.publish(&key);
             }
             Ok(())
         }
@@ -648,6 +789,11 @@ impl StateSource for PerceivedCell<'_> {
                     format!("{}: force exploration is off (vision-only cell)", step.step).into(),
                 );
             }
+        }
+        // Nothing unverified reaches a robot (rule 24): a primitive that moves the tool is
+        // refused before the world sees it unless its configuration passed the verification.
+        if let Command::Primitive { step, .. } = command {
+            self.move_for(step)?;
         }
         // The scripted world decides what the symbolic preconditions allow; the physics
         // then corrects what the primitive really did.

@@ -3,22 +3,23 @@
 //! screw per pack, no hidden troubles), every frame, trace and reading logged.
 
 use std::path::{Path, PathBuf};
+use std::rc::Rc;
 
 use serde::{Deserialize, Serialize};
 use serde_json::json;
 use unbolt_store::ModelStore;
-use unbolt_world::{
-    ContingencySpec, ContingencyWorld, MonitorConfig, NoRuntimeChecks, World, WorldConfig,
-};
+use unbolt_world::{ContingencySpec, ContingencyWorld, MonitorConfig, World, WorldConfig};
 
 use super::cell::{CellConfig, PerceivedCell};
+use super::reach::{Reach, ReachConfig};
 use super::run::Durations;
 use super::runner::{
     EpisodeOutcome, EpisodeSlot, MonitorSpec, RunSummary, check_proposer, episode_screws,
     episode_seed, json_text, log_episode, metadata, run_episodes, validate_packs,
 };
+use crate::KinnNet;
 use crate::error::{Error, Result};
-use crate::perception::Perception;
+use crate::perception::{ModelRef, Perception};
 
 /// Settings of a run of the `line` scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -43,6 +44,9 @@ pub struct LineRun {
     pub force_family: String,
     /// The perceiving cell.
     pub cell: CellConfig,
+    /// Its kinematic side: the KINN families (none: the exact solver), tolerances, the
+    /// standoff and the MAU's park pose.
+    pub reach: ReachConfig,
     /// The scripted world's own failure and error rates (the physics adds the missed
     /// insertions; its seed is derived per episode).
     pub world: WorldConfig,
@@ -64,6 +68,7 @@ impl Default for LineRun {
             vision_family: "vision".to_string(),
             force_family: "force".to_string(),
             cell: CellConfig::default(),
+            reach: ReachConfig::default(),
             world: WorldConfig {
                 failure_rate: 0.0,
                 error_rate: 0.0,
@@ -83,6 +88,7 @@ impl LineRun {
     pub fn validate(&self) -> Result<()> {
         validate_packs(self.episodes, self.screws, self.rate)?;
         self.cell.validate()?;
+        self.reach.validate()?;
         self.world.validate()?;
         self.durations.validate()?;
         Ok(())
@@ -121,6 +127,52 @@ impl LineRun {
             &self.current_model(&self.force_family)?,
         )
     }
+
+    /// Loads the current KINN models the settings name (SAU, MAU).
+    pub fn kinn(&self) -> Result<Kinn> {
+        let load = |name: &Option<String>| -> Result<Option<Rc<KinnNet>>> {
+            name.as_ref()
+                .map(|name| {
+                    let dir = match name.split_once('/') {
+                        Some((family, version)) => {
+                            ModelStore::new(&self.models).version_dir(family, version)
+                        }
+                        None => self.current_model(name)?,
+                    };
+                    Ok(Rc::new(KinnNet::load(&dir)?))
+                })
+                .transpose()
+        };
+        Ok(Kinn {
+            sau: load(&self.reach.sau_kinn)?,
+            mau: load(&self.reach.mau_kinn)?,
+        })
+    }
+}
+
+/// The KINN models of a run (none: the exact solver for that robot).
+pub struct Kinn {
+    /// The SAU's.
+    pub sau: Option<Rc<KinnNet>>,
+    /// The MAU's.
+    pub mau: Option<Rc<KinnNet>>,
+}
+
+impl Kinn {
+    /// The models' references (family, version, weights' SHA-256), `null` for none.
+    pub fn models(&self) -> serde_json::Value {
+        let of = |n: &Option<Rc<KinnNet>>| {
+            n.as_ref().map(|n| {
+                let h = &n.card().header;
+                ModelRef {
+                    family: h.family.clone(),
+                    version: h.version.clone(),
+                    weights_sha256: h.weights_sha256.clone(),
+                }
+            })
+        };
+        json!({"sau": of(&self.sau), "mau": of(&self.mau)})
+    }
 }
 
 /// Runs the scenario into `out` (`episode-NNNN.mcap`, `episode-NNNN.json`, `summary.json`),
@@ -136,9 +188,11 @@ pub fn run_line(
     let world = World::disassembly()?;
     check_proposer(&world, &settings.proposer)?;
     let perception = settings.perception()?;
+    let kinn = settings.kinn()?;
     let models = json!({
         "vision": perception.vision_model(),
         "force": perception.force_model(),
+        "kinn": kinn.models(),
     });
     let recorded = json!({"settings": settings, "models": models});
     run_episodes(
@@ -147,7 +201,7 @@ pub fn run_line(
         settings.episodes,
         out,
         progress,
-        &mut |slot| run_episode(&world, settings, &perception, &models, slot),
+        &mut |slot| run_episode(&world, settings, &perception, &kinn, &models, slot),
     )
 }
 
@@ -155,6 +209,7 @@ fn run_episode(
     world: &World,
     settings: &LineRun,
     perception: &Perception,
+    kinn: &Kinn,
     models: &serde_json::Value,
     slot: &EpisodeSlot<'_>,
 ) -> Result<EpisodeOutcome> {
@@ -168,7 +223,16 @@ fn run_episode(
     };
     let known = spec.known(world)?;
     let inner = ContingencyWorld::new(world, &spec, &world_config)?;
-    let mut cell = PerceivedCell::new(inner, world, perception, &settings.cell, seed)?;
+    let names: Vec<String> = inner.screws_in_world().keys().cloned().collect();
+    let reach = Reach::new(
+        &settings.reach,
+        kinn.sau.clone(),
+        kinn.mau.clone(),
+        &names,
+        seed,
+    )?;
+    let mut cell = PerceivedCell::new(inner, world, perception, reach, &settings.cell, seed)?;
+    let mut checks = cell.checks();
     let metadata = metadata(
         slot.producer,
         [
@@ -178,6 +242,7 @@ fn run_episode(
             ("pack", json_text(&spec)),
             ("world", json_text(&world_config)),
             ("cell", json_text(&settings.cell)),
+            ("reach", json_text(&settings.reach)),
             ("monitor", json_text(&settings.monitor)),
             ("proposer", settings.proposer.clone()),
             ("models", json_text(models)),
@@ -194,12 +259,13 @@ fn run_episode(
     let mut outcome = log_episode(
         &monitor,
         &mut cell,
-        &mut NoRuntimeChecks,
+        &mut checks,
         slot,
         seed,
         screws,
         metadata,
     )?;
     outcome.perception = Some(cell.counts());
+    outcome.reach = Some(cell.reach_counts());
     Ok(outcome)
 }

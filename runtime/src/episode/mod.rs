@@ -3,19 +3,23 @@
 //! file per episode.
 
 mod cell;
+mod checks;
 mod contingency;
 mod line;
 mod log;
+mod reach;
 mod run;
 mod runner;
 mod schemas;
 
 pub use cell::{CellConfig, CellMessage, Fusion, PerceivedCell, PerceptionCounts};
+pub use checks::CellChecks;
 pub use contingency::{ContingencyRun, run_contingency};
 pub use line::{LineRun, run_line};
 pub use log::{
     EpisodeLog, EpisodeRecord, LoggedMessage, METADATA_NAME, SIM_EPOCH_NS, Written, read_episode,
 };
+pub use reach::{Planned, Reach, ReachConfig, ReachCounts, Stage, sau_default_scene};
 pub use run::{CellSource, Durations, LoggedEpisode, run_logged};
 pub use runner::{EpisodeOutcome, RunSummary};
 pub use schemas::{ALL as TOPICS, Topic, WORLD as WORLD_TOPICS};

@@ -12,6 +12,7 @@ use unbolt_world::{Monitor, MonitorConfig, Problem, RuntimeChecks, World, propos
 
 use super::cell::PerceptionCounts;
 use super::log::EpisodeLog;
+use super::reach::ReachCounts;
 use super::run::{CellSource, Durations, run_logged};
 use crate::error::{Error, Result};
 
@@ -57,6 +58,10 @@ pub struct EpisodeOutcome {
     /// What the cell's perception did (scenarios with networks only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub perception: Option<PerceptionCounts>,
+    /// What the cell's kinematic side did: targets verified and refused, configurations
+    /// executed and (must be 0) executed without passing verification.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reach: Option<ReachCounts>,
     /// The code that ran it (`Producer::id`).
     pub producer: String,
     /// SHA-256 of the run's settings as JSON: an episode is reused by a rerun only when this
@@ -286,6 +291,7 @@ pub(crate) fn log_episode(
         log_sha256: written.sha256,
         messages: written.messages,
         perception: None,
+        reach: None,
         producer: slot.producer.id(),
         settings_sha256: slot.settings_sha256.to_string(),
     })

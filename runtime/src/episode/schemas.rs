@@ -385,6 +385,37 @@ pub const INSERTION: Topic = Topic {
 }"#,
 };
 
+/// `unbolt.Motion`: a configuration the cell solved for a tool target, the verification it
+/// passed or failed, and whether it was sent (only verified ones are): the robot's joint
+/// positions (`[q1..q6]`, the MAU's `[q1..q6, x_c, y_c, psi_c]`) and the MAU's base path.
+pub const MOTION: Topic = Topic {
+    name: "/cell/motion",
+    schema_name: "unbolt.Motion",
+    schema: r#"{
+  "title": "unbolt.Motion",
+  "type": "object",
+  "properties": {
+    "robot": {"type": "string"},
+    "screw": {"type": "string"},
+    "stage": {"enum": ["aim", "contact"]},
+    "target": {"type": "array", "items": {"type": "number"}, "minItems": 6, "maxItems": 6},
+    "config": {"type": "array", "items": {"type": "number"}},
+    "solver": {"enum": ["kinn", "kinn+fallback", "kinn+exact", "closed_form"]},
+    "verified": {"type": "boolean"},
+    "failed": {"type": "array", "items": {"type": "string"}},
+    "position_error_m": {"type": ["number", "null"]},
+    "orientation_error_rad": {"type": ["number", "null"]},
+    "base_path": {
+      "type": "array",
+      "items": {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}
+    },
+    "executed": {"type": "boolean"}
+  },
+  "required": ["robot", "screw", "stage", "target", "config", "solver", "verified", "failed",
+               "base_path", "executed"]
+}"#,
+};
+
 /// `unbolt.SimTruth`: the simulator's ground truth behind a frame or a trace — for
 /// evaluating the perception and the relabelling, never read by either.
 pub const TRUTH: Topic = Topic {
@@ -408,7 +439,7 @@ pub const TRUTH: Topic = Topic {
 pub const WORLD: [Topic; 6] = [TF, SYMBOLS, COMMANDS, DECISIONS, RULE_CHECKS, OUTCOME];
 
 /// Every channel an episode log may hold (the perceiving cell adds its sensors and readings).
-pub const ALL: [Topic; 15] = [
+pub const ALL: [Topic; 16] = [
     TF,
     SYMBOLS,
     COMMANDS,
@@ -423,6 +454,7 @@ pub const ALL: [Topic; 15] = [
     FORCE,
     FUSION,
     INSERTION,
+    MOTION,
     TRUTH,
 ];
 
