@@ -403,3 +403,99 @@ fn line_episodes_move_both_robots_with_their_kinn_models() {
     assert!(record.metadata["models"].contains("kinn-sau-wbc"));
     assert!(record.metadata["models"].contains("kinn-mau-dc"));
 }
+
+#[test]
+fn disturbances_show_in_what_the_cell_renders_and_logs_and_repeat_with_the_seed() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("disturbed.toml");
+    std::fs::write(
+        &config,
+        "screws = [3, 3]\n[cell]\ncapture_lateral_m = 0.012\ncapture_tilt_rad = 0.2\n\
+         [cell.disturbances]\nillumination = 0.3\nreflection = 0.3\nobstacle = 0.5\n\
+         slip = 0.3\ndropout = 0.3\n",
+    )
+    .unwrap();
+    let run = |out: &Path| {
+        ok(&unbolt(&[
+            "run",
+            "--scenario",
+            "line",
+            "--config",
+            path(&config),
+            "--models",
+            path(perception_models()),
+            "--episodes",
+            "4",
+            "--seed",
+            "2",
+            "--out",
+            path(out),
+        ]))
+    };
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    run(&a);
+    run(&b);
+    let mut kinds = std::collections::BTreeSet::new();
+    let mut obstructed_frames = 0;
+    for i in 0..4 {
+        let name = format!("episode-{i:04}.mcap");
+        assert_eq!(
+            std::fs::read(a.join(&name)).unwrap(),
+            std::fs::read(b.join(&name)).unwrap(),
+            "{name}: the same seed gives the same disturbances"
+        );
+        let record = read_episode(&a.join(&name)).unwrap();
+        let disturbances: Vec<_> = record.topic("/sim/disturbance").collect();
+        for d in &disturbances {
+            kinds.insert(d.data["kind"].as_str().unwrap().to_string());
+        }
+        // A frame taken while an obstacle that appeared is there shows it blocking the
+        // sleeve (the renderer's own label), until clean_obs removes it.
+        let m = &record.messages;
+        for (at, d) in m.iter().enumerate() {
+            if !(d.topic == "/sim/disturbance" && d.data["kind"] == "obstacle") {
+                continue;
+            }
+            let (robot, screw) = (&d.data["robot"], &d.data["screw"]);
+            let cleaned = (at..m.len())
+                .find(|&k| {
+                    let step = m[k].data["step"]["step"].to_string();
+                    m[k].topic == "/world/commands"
+                        && step.contains("clean_obs")
+                        && step.contains(screw.as_str().unwrap())
+                })
+                .unwrap_or(m.len());
+            for t in &m[at..cleaned] {
+                if t.topic == "/sim/truth"
+                    && t.data["of"] == "/camera/color"
+                    && t.data["robot"] == *robot
+                    && t.data["screw"] == *screw
+                {
+                    assert_eq!(t.data["labels"]["obstructed"], true, "{}", t.data);
+                    obstructed_frames += 1;
+                }
+            }
+        }
+        // A dropped frame is not logged: frames = visual aims run - camera dropouts.
+        let aims = record
+            .topic("/world/commands")
+            .filter(|c| c.data["step"]["step"].to_string().contains("aim_v"))
+            .count();
+        let dropped = disturbances
+            .iter()
+            .filter(|d| {
+                d.data["kind"] == "dropout" && d.data["detail"]["sensor"] == "/camera/color"
+            })
+            .count();
+        let frames = record.topic("/camera/color").count();
+        assert_eq!(frames + dropped, aims, "{name}");
+        assert!(aims >= 1, "{name}");
+    }
+    assert!(
+        obstructed_frames >= 1,
+        "no frame taken while an obstacle was there"
+    );
+    for kind in ["illumination", "reflection", "obstacle", "slip", "dropout"] {
+        assert!(kinds.contains(kind), "{kind} never happened: {kinds:?}");
+    }
+}

@@ -29,14 +29,15 @@ use unbolt_sim::{
     AIM_LATERAL_M, AIM_TILT_RAD, FORCE_LATERAL_M, FORCE_TILT_RAD, VisionParams, render_vision,
     sample_force_params, sample_vision_params, simulate_force,
 };
+use unbolt_store::seed::{of_text, stream, unit_f64};
 use unbolt_world::{Atom, Command, ContingencyWorld, Observation, StateSource, Step, World};
 
 use super::checks::{Audit, CellChecks, Key, Shared, View, key_of, stage_of};
 use super::log::SIM_EPOCH_NS;
 use super::reach::{Reach, ReachCounts, Stage};
 use super::schemas::{
-    CAMERA_CALIBRATION, CAMERA_COLOR, CAMERA_DEPTH, FORCE, FUSION, INSERTION, MOTION, TRUTH, Topic,
-    VISION, WRENCH,
+    CAMERA_CALIBRATION, CAMERA_COLOR, CAMERA_DEPTH, DISTURBANCE, FORCE, FUSION, INSERTION, MOTION,
+    TRUTH, Topic, VISION, WRENCH,
 };
 use crate::error::{Error, Result};
 use crate::perception::Perception;
@@ -72,6 +73,112 @@ pub struct CellConfig {
     /// χ² gate on a reading's normalised innovation (4 components; 13.28 is the 99 % point):
     /// a force reading beyond it disagrees with the estimate so far.
     pub gate_chi2: f64,
+    /// Disturbances of the cell (all off by default).
+    pub disturbances: Disturbances,
+}
+
+/// Disturbances of the perceiving cell, each drawn from the episode's seed on its own stream
+/// (turning one on or changing its rate leaves the others' draws where they were), each
+/// logged on `/sim/disturbance` where it happens.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Disturbances {
+    /// Probability per frame of an illumination change: every light and the ambient scaled by
+    /// a factor drawn uniformly in `illumination_range`.
+    pub illumination: f64,
+    /// The range of that factor.
+    pub illumination_range: [f64; 2],
+    /// Probability per frame of a reflection: a bright patch of the environment near the
+    /// mirror direction of the camera, seen as glare on the head.
+    pub reflection: f64,
+    /// Probability per engagement that an obstacle appears after the tool arrived: a cable
+    /// across the head, rendered in every frame of the engagement until `clean_obs` removes
+    /// it; when the frame shows it blocking the sleeve, the screw is not clear any more (the
+    /// insertion runs into it and reveals it).
+    pub obstacle: f64,
+    /// Probability per insertion of a slip: the sleeve goes down off the tool's pose by a
+    /// lateral distance drawn uniformly up to `slip_m`, in a direction drawn uniformly.
+    pub slip: f64,
+    /// The largest slip, metres.
+    pub slip_m: f64,
+    /// Probability per aim of a sensor dropout: the frame or the trace is lost, the aim's
+    /// effects are not observed, and the monitor replans it.
+    pub dropout: f64,
+}
+
+impl Default for Disturbances {
+    fn default() -> Self {
+        Self {
+            illumination: 0.0,
+            illumination_range: [0.35, 2.0],
+            reflection: 0.0,
+            obstacle: 0.0,
+            slip: 0.0,
+            slip_m: 0.004,
+            dropout: 0.0,
+        }
+    }
+}
+
+impl Disturbances {
+    /// Every disturbance at one rate (the §5.4 deployment runs).
+    pub fn all(rate: f64) -> Self {
+        Self {
+            illumination: rate,
+            reflection: rate,
+            obstacle: rate,
+            slip: rate,
+            dropout: rate,
+            ..Self::default()
+        }
+    }
+
+    /// Checks the rates and ranges.
+    pub fn validate(&self) -> Result<()> {
+        for (key, p) in [
+            ("cell.disturbances.illumination", self.illumination),
+            ("cell.disturbances.reflection", self.reflection),
+            ("cell.disturbances.obstacle", self.obstacle),
+            ("cell.disturbances.slip", self.slip),
+            ("cell.disturbances.dropout", self.dropout),
+        ] {
+            if !(0.0..=1.0).contains(&p) {
+                return Err(Error::InvalidSetting {
+                    key: key.to_string(),
+                    reason: format!("{p} is not a probability in [0, 1]"),
+                });
+            }
+        }
+        let [lo, hi] = self.illumination_range;
+        if !(lo.is_finite() && hi.is_finite() && 0.0 < lo && lo <= hi) {
+            return Err(Error::InvalidSetting {
+                key: "cell.disturbances.illumination_range".to_string(),
+                reason: format!("[{lo}, {hi}] is not a range 0 < min <= max"),
+            });
+        }
+        if !(self.slip_m.is_finite() && self.slip_m >= 0.0) {
+            return Err(Error::InvalidSetting {
+                key: "cell.disturbances.slip_m".to_string(),
+                reason: format!("{} is not a distance >= 0", self.slip_m),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// How many of each disturbance an episode met.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DisturbanceCounts {
+    /// Frames under changed illumination.
+    pub illumination: u64,
+    /// Frames with a reflection.
+    pub reflection: u64,
+    /// Obstacles that appeared.
+    pub obstacle: u64,
+    /// Insertions that slipped.
+    pub slip: u64,
+    /// Frames or traces lost.
+    pub dropout: u64,
 }
 
 impl Default for CellConfig {
@@ -82,6 +189,7 @@ impl Default for CellConfig {
             capture_lateral_m: ALIGNED_LATERAL_M,
             capture_tilt_rad: ALIGNED_TILT_RAD,
             gate_chi2: 13.28,
+            disturbances: Disturbances::default(),
         }
     }
 }
@@ -101,7 +209,7 @@ impl CellConfig {
                 });
             }
         }
-        Ok(())
+        self.disturbances.validate()
     }
 }
 
@@ -120,6 +228,9 @@ pub struct PerceptionCounts {
     pub insertions: u64,
     /// Of those, insertions that missed the head.
     pub missed_insertions: u64,
+    /// The disturbances met.
+    #[serde(default)]
+    pub disturbed: DisturbanceCounts,
 }
 
 /// A message the cell emitted while running a command, `offset_ns` after the command began.
@@ -148,6 +259,8 @@ struct Engagement {
     filter: PoseKalman,
     /// Readings the filter accepted since arrival.
     accepted: u32,
+    /// An obstacle that appeared after arrival (until it is cleaned away).
+    obstacle: Option<unbolt_sim::Obstacle>,
     /// Its number within the episode (from 1), logged with every reading.
     number: u64,
 }
@@ -178,6 +291,8 @@ pub struct PerceivedCell<'p> {
     sequences: BTreeMap<&'static str, u32>,
     pending: Vec<CellMessage>,
     counts: PerceptionCounts,
+    /// Draws made on each disturbance's stream.
+    disturbance_draws: BTreeMap<&'static str, u64>,
 }
 
 /// One Kalman update, as logged on `/perception/fusion`.
@@ -255,6 +370,7 @@ impl<'p> PerceivedCell<'p> {
             sequences: BTreeMap::new(),
             pending: Vec::new(),
             counts: PerceptionCounts::default(),
+            disturbance_draws: BTreeMap::new(),
         })
     }
 
@@ -311,6 +427,30 @@ impl<'p> PerceivedCell<'p> {
         self.draws
     }
 
+    /// Whether disturbance `kind` (at probability `p`) happens now, on its own stream; when
+    /// it does, two more uniform numbers for its magnitude.
+    fn disturbed(&mut self, kind: &'static str, p: f64) -> Option<[f64; 2]> {
+        if p <= 0.0 {
+            return None;
+        }
+        let n = self.disturbance_draws.entry(kind).or_insert(0);
+        *n += 1;
+        let base = of_text(self.seed, &format!("disturbance.{kind}"));
+        let u = |k: u64| unit_f64(stream(base, 3 * *n + k));
+        (u(0) < p).then(|| [u(1), u(2)])
+    }
+
+    /// Logs a disturbance on `/sim/disturbance`.
+    fn log_disturbance(&mut self, key: &Key, kind: &str, t: u64, detail: Value) {
+        let engagement = self.engaged.get(key).map(|e| e.number);
+        self.emit(
+            DISTURBANCE,
+            t,
+            json!({"robot": key.0, "screw": key.1, "engagement": engagement, "kind": kind,
+                   "detail": detail}),
+        );
+    }
+
     fn atom(&self, predicate: &str, args: &[&str]) -> Atom {
         Atom::new(predicate, args)
     }
@@ -352,10 +492,34 @@ impl<'p> PerceivedCell<'p> {
                 applied: [0.0; 4],
                 filter,
                 accepted: 0,
+                obstacle: None,
                 number: self.arrivals,
             },
         );
-        self.publish(&(robot.to_string(), screw.to_string()));
+        let key = (robot.to_string(), screw.to_string());
+        let rate = self.config.disturbances.obstacle;
+        if let Some([u, v]) = self.disturbed("obstacle", rate) {
+            // A cable across the head, over it: it blocks the sleeve.
+            let cable = unbolt_sim::Obstacle::Cable {
+                center_m: [
+                    0.004 * u * (std::f64::consts::TAU * v).cos(),
+                    0.004 * u * (std::f64::consts::TAU * v).sin(),
+                ],
+                angle_rad: std::f64::consts::TAU * v + std::f64::consts::FRAC_PI_2,
+                radius_m: 0.004,
+                height_m: 0.016,
+                color: [0.85, 0.30, 0.04],
+                corrugated: true,
+            };
+            self.counts.disturbed.obstacle += 1;
+            if let Some(e) = self.engaged.get_mut(&key) {
+                e.obstacle = Some(cable);
+            }
+            let p = self.world.bindings().predicates.clone();
+            self.inner.set_fact(self.atom(&p.clear, &[screw]), false);
+            self.log_disturbance(&key, "obstacle", 0, json!({"obstacle": cable}));
+        }
+        self.publish(&key);
         Ok(())
     }
 
@@ -467,14 +631,60 @@ impl<'p> PerceivedCell<'p> {
         if !self.engaged.contains_key(&key) {
             self.arrive(robot, screw)?;
         }
+        let p = self.world.bindings().predicates.clone();
+        let disturbances = self.config.disturbances.clone();
+        if self.disturbed("dropout", disturbances.dropout).is_some() {
+            // No frame: aim_v's effects are not observed.
+            self.counts.disturbed.dropout += 1;
+            self.log_disturbance(&key, "dropout", 0, json!({"sensor": CAMERA_COLOR.name}));
+            self.inner
+                .set_fact(self.atom(&p.pattern, &[robot, screw]), false);
+            self.inner
+                .set_fact(self.atom(&p.aim, &[robot, screw]), false);
+            return Ok(());
+        }
         let engagement = self.engaged.get(&key).expect("engaged above");
         let offset = engagement.offset();
         let (number, tool) = (engagement.number, engagement.applied);
         let mut scene = engagement.scene.clone();
+        if let Some(o) = engagement.obstacle {
+            scene.obstacle = o;
+        }
         scene.screw.x_m = offset[0];
         scene.screw.y_m = offset[1];
         scene.screw.tilt_x_rad = offset[2];
         scene.screw.tilt_y_rad = offset[3];
+        if let Some([u, _]) = self.disturbed("illumination", disturbances.illumination) {
+            let [lo, hi] = disturbances.illumination_range;
+            let factor = lo + u * (hi - lo);
+            for light in &mut scene.lights {
+                light.power *= factor;
+            }
+            for a in &mut scene.ambient {
+                *a *= factor;
+            }
+            self.counts.disturbed.illumination += 1;
+            self.log_disturbance(&key, "illumination", 0, json!({"factor": factor}));
+        }
+        if let Some([u, v]) = self.disturbed("reflection", disturbances.reflection) {
+            // A bright patch within 15° of the camera's mirror direction.
+            let (elevation, azimuth) = (
+                std::f64::consts::FRAC_PI_2 - 0.26 * u,
+                std::f64::consts::TAU * v,
+            );
+            let patch = unbolt_sim::EnvPatch {
+                direction: [
+                    elevation.cos() * azimuth.cos(),
+                    elevation.cos() * azimuth.sin(),
+                    elevation.sin(),
+                ],
+                radius_rad: 0.2,
+                intensity: 8.0,
+            };
+            scene.env_patches.push(patch);
+            self.counts.disturbed.reflection += 1;
+            self.log_disturbance(&key, "reflection", 0, json!({"patch": patch}));
+        }
         let (rgb, depth, labels) = render_vision(&scene)?;
         let reading = self
             .perception
@@ -598,6 +808,20 @@ impl<'p> PerceivedCell<'p> {
         if !self.engaged.contains_key(&key) {
             self.arrive(robot, screw)?;
         }
+        let rate = self.config.disturbances.dropout;
+        if self.disturbed("dropout", rate).is_some() {
+            // No trace: aim_f's effects are not observed (the state before it is).
+            self.counts.disturbed.dropout += 1;
+            self.log_disturbance(&key, "dropout", 0, json!({"sensor": WRENCH.name}));
+            let p = self.world.bindings().predicates.clone();
+            self.inner
+                .set_fact(self.atom(&p.pattern, &[robot, screw]), true);
+            self.inner
+                .set_fact(self.atom(&p.above, &[robot, screw]), false);
+            self.inner
+                .set_fact(self.atom(&p.aim, &[robot, screw]), false);
+            return Ok(());
+        }
         let steps = self.perception.force.card().body.normalisation.raw_steps;
         let index = self.draw();
         let mut params = sample_force_params(self.config.distribution, self.seed, index, steps);
@@ -715,8 +939,22 @@ impl<'p> PerceivedCell<'p> {
             // The scripted world refused it (a head the sleeve does not fit, rust).
             return Ok(());
         }
-        let o = self.engaged[&key].offset();
+        let mut o = self.engaged[&key].offset();
         let (number, tool) = (self.engaged[&key].number, self.engaged[&key].applied);
+        let slip = self.config.disturbances.slip;
+        if let Some([u, v]) = self.disturbed("slip", slip) {
+            let distance = u * self.config.disturbances.slip_m;
+            let angle = std::f64::consts::TAU * v;
+            o[0] += distance * angle.cos();
+            o[1] += distance * angle.sin();
+            self.counts.disturbed.slip += 1;
+            self.log_disturbance(
+                &key,
+                "slip",
+                0,
+                json!({"distance_m": distance, "direction_rad": angle}),
+            );
+        }
         let seated_z = self.engaged[&key].scene.screw.z_m;
         let lateral = o[0].hypot(o[1]);
         let tilt = o[2].hypot(o[3]);
@@ -757,6 +995,11 @@ impl<'p> PerceivedCell<'p> {
         } else if step.action == a.insert {
             self.insertion(&robot, &screw)
         } else {
+            if step.action == a.clean
+                && let Some(e) = self.engaged.get_mut(&(robot.clone(), screw.clone()))
+            {
+                e.obstacle = None;
+            }
             if step.action == a.retreat {
                 let key = (robot, screw);
                 self.engaged.remove(&key);

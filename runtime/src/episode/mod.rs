@@ -12,7 +12,10 @@ mod run;
 mod runner;
 mod schemas;
 
-pub use cell::{CellConfig, CellMessage, Fusion, PerceivedCell, PerceptionCounts};
+pub use cell::{
+    CellConfig, CellMessage, DisturbanceCounts, Disturbances, Fusion, PerceivedCell,
+    PerceptionCounts,
+};
 pub use checks::CellChecks;
 pub use contingency::{ContingencyRun, run_contingency};
 pub use line::{LineRun, run_line};

@@ -416,6 +416,25 @@ pub const MOTION: Topic = Topic {
 }"#,
 };
 
+/// `unbolt.Disturbance`: a disturbance the simulated cell applied (illumination, reflection,
+/// an obstacle that appeared, a slip of the sleeve, a sensor dropout), where and how much.
+pub const DISTURBANCE: Topic = Topic {
+    name: "/sim/disturbance",
+    schema_name: "unbolt.Disturbance",
+    schema: r#"{
+  "title": "unbolt.Disturbance",
+  "type": "object",
+  "properties": {
+    "robot": {"type": "string"},
+    "screw": {"type": "string"},
+    "engagement": {"type": ["integer", "null"], "minimum": 1},
+    "kind": {"enum": ["illumination", "reflection", "obstacle", "slip", "dropout"]},
+    "detail": {"type": "object"}
+  },
+  "required": ["robot", "screw", "engagement", "kind", "detail"]
+}"#,
+};
+
 /// `unbolt.SimTruth`: the simulator's ground truth behind a frame or a trace — for
 /// evaluating the perception and the relabelling, never read by either.
 pub const TRUTH: Topic = Topic {
@@ -439,7 +458,7 @@ pub const TRUTH: Topic = Topic {
 pub const WORLD: [Topic; 6] = [TF, SYMBOLS, COMMANDS, DECISIONS, RULE_CHECKS, OUTCOME];
 
 /// Every channel an episode log may hold (the perceiving cell adds its sensors and readings).
-pub const ALL: [Topic; 16] = [
+pub const ALL: [Topic; 17] = [
     TF,
     SYMBOLS,
     COMMANDS,
@@ -455,6 +474,7 @@ pub const ALL: [Topic; 16] = [
     FUSION,
     INSERTION,
     MOTION,
+    DISTURBANCE,
     TRUTH,
 ];
 
