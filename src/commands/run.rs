@@ -5,7 +5,9 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
-use unbolt_runtime::episode::{ContingencyRun, LineRun, RunSummary, run_contingency, run_line};
+use unbolt_runtime::episode::{
+    ContingencyRun, Family, LineRun, RunSummary, run_contingency, run_line,
+};
 
 use crate::progress::bar;
 
@@ -21,6 +23,33 @@ pub enum Scenario {
     /// follows the estimate and an insertion captures the head only within the sleeve's
     /// tolerance (the §5.3 single-screw protocol by default, line-distribution scenes).
     Line,
+    /// §5.4, single robot: large-scale autonomous disassembly (12–24 screws per pack, no hidden
+    /// troubles; the MAU alone), in the perceiving cell with the disturbances on.
+    LargeScale,
+    /// §5.4, single robot: scheduling constraints (6–12 screws, a quarter in familiar scenes,
+    /// the world's effect failures and controller errors on).
+    Scheduling,
+    /// §5.4, single robot: obstacle interference (6–12 screws, 30 % behind a hidden obstacle).
+    Obstacles,
+    /// §5.4, single robot: several screw types needing sleeve changes (6–12 screws, 40 % with
+    /// a head the mounted sleeve does not fit).
+    MixedScrews,
+    /// §5.4, multi-robot: rusted or worn screws (4–8 screws, 40 % rusted: the SAU cuts, the
+    /// MAU removes).
+    Rusted,
+}
+
+impl Scenario {
+    fn family(self) -> Option<Family> {
+        match self {
+            Scenario::Contingency | Scenario::Line => None,
+            Scenario::LargeScale => Some(Family::LargeScale),
+            Scenario::Scheduling => Some(Family::Scheduling),
+            Scenario::Obstacles => Some(Family::Obstacles),
+            Scenario::MixedScrews => Some(Family::MixedScrews),
+            Scenario::Rusted => Some(Family::Rusted),
+        }
+    }
 }
 
 /// Arguments of `unbolt run`.
@@ -38,7 +67,8 @@ pub struct RunArgs {
     #[arg(long, value_enum, default_value = "contingency")]
     scenario: Scenario,
     /// Settings as TOML (the fields of the scenario's settings; unknown keys are refused);
-    /// --episodes, --seed and --proposer override it.
+    /// for a §5.4 family, the keys it sets override the family's preset. --episodes, --seed,
+    /// --proposer and --models override it.
     #[arg(long)]
     config: Option<PathBuf>,
     /// Episodes to run.
@@ -50,7 +80,8 @@ pub struct RunArgs {
     /// Proposer: gbfs, astar, greedy or examples.
     #[arg(long)]
     proposer: Option<String>,
-    /// Model store with the vision and force families (`line`; default `models`).
+    /// Model store with the vision and force families (`line` and the §5.4 families; default
+    /// `models`).
     #[arg(long)]
     models: Option<PathBuf>,
     /// Output directory (default runs/<scenario>).
@@ -61,26 +92,62 @@ pub struct RunArgs {
 /// Reads a scenario's settings file, refusing unknown keys.
 fn settings<T: serde::de::DeserializeOwned + Default>(config: Option<&PathBuf>) -> Result<T> {
     match config {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("reading {}", path.display()))?;
-            toml::from_str::<T>(&text).map_err(|e| {
-                anyhow::anyhow!(
-                    "{}: not valid run settings: {}",
-                    path.display(),
-                    unbolt_store::describe_at(&text, e.span(), e.message())
-                )
-            })
-        }
+        Some(path) => Ok(parse::<T>(path)?.1),
         None => Ok(T::default()),
+    }
+}
+
+/// The file's text and its settings (every key it leaves out at its default).
+fn parse<T: serde::de::DeserializeOwned>(path: &PathBuf) -> Result<(String, T)> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let value = toml::from_str::<T>(&text).map_err(|e| {
+        anyhow::anyhow!(
+            "{}: not valid run settings: {}",
+            path.display(),
+            unbolt_store::describe_at(&text, e.span(), e.message())
+        )
+    })?;
+    Ok((text, value))
+}
+
+/// `base` with the keys of the settings file laid over it (the file is checked on its own
+/// first, so that a typo or a wrong type is named with its line).
+fn layered<T>(base: T, config: Option<&PathBuf>) -> Result<T>
+where
+    T: serde::Serialize + serde::de::DeserializeOwned,
+{
+    let Some(path) = config else {
+        return Ok(base);
+    };
+    let (text, _checked) = parse::<T>(path)?;
+    let over: toml::Table =
+        toml::from_str(&text).with_context(|| format!("{}: not a TOML table", path.display()))?;
+    let mut merged = toml::Table::try_from(&base).context("the preset as TOML")?;
+    merge(&mut merged, over);
+    merged
+        .try_into()
+        .map_err(|e| anyhow::anyhow!("{}: not valid run settings: {e}", path.display()))
+}
+
+/// Lays `over` onto `base`, table by table.
+fn merge(base: &mut toml::Table, over: toml::Table) {
+    for (key, value) in over {
+        match (base.get_mut(&key), value) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            (_, value) => {
+                base.insert(key, value);
+            }
+        }
     }
 }
 
 /// `unbolt run`.
 pub fn run(args: &RunArgs) -> Result<ExitCode> {
-    let name = match args.scenario {
-        Scenario::Contingency => "contingency",
-        Scenario::Line => "line",
+    let name = match (args.scenario, args.scenario.family()) {
+        (_, Some(family)) => family.name(),
+        (Scenario::Contingency, None) => "contingency",
+        _ => "line",
     };
     let out = args
         .out
@@ -104,8 +171,13 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
             progress.finish_and_clear();
             summary
         }
-        Scenario::Line => {
-            let mut s: LineRun = settings(args.config.as_ref())?;
+        scenario => {
+            let mut s: LineRun = match scenario.family() {
+                Some(family) => {
+                    layered(family.settings(&LineRun::default()), args.config.as_ref())?
+                }
+                None => settings(args.config.as_ref())?,
+            };
             if let Some(n) = args.episodes {
                 s.episodes = n;
             }
@@ -162,6 +234,44 @@ fn print_summary(summary: &RunSummary, out: &std::path::Path) {
             sum(|c| c.disagreements),
             sum(|c| c.insertions),
             sum(|c| c.missed_insertions),
+        );
+        let d = |f: fn(&unbolt_runtime::episode::DisturbanceCounts) -> u64| -> u64 {
+            counts.iter().map(|c| f(&c.disturbed)).sum()
+        };
+        let total = d(|c| c.illumination)
+            + d(|c| c.reflection)
+            + d(|c| c.obstacle)
+            + d(|c| c.slip)
+            + d(|c| c.dropout);
+        if total > 0 {
+            println!(
+                "disturbances: {} illumination changes, {} reflections, {} obstacles appeared, \
+                 {} slips, {} sensor dropouts",
+                d(|c| c.illumination),
+                d(|c| c.reflection),
+                d(|c| c.obstacle),
+                d(|c| c.slip),
+                d(|c| c.dropout),
+            );
+        }
+    }
+    let reach: Vec<_> = summary.episodes.iter().filter_map(|e| e.reach).collect();
+    if !reach.is_empty() {
+        let sum = |f: fn(&unbolt_runtime::episode::ReachCounts) -> u64| -> u64 {
+            reach.iter().map(f).sum()
+        };
+        println!(
+            "kinematics: {} configurations sent, {} executed unverified (must be 0); {} targets \
+             verified, {} refused; KINN answered {} ({} repaired by the card's fallback, {} \
+             handed to the exact solver); {} base paths around the pack",
+            sum(|c| c.executed),
+            sum(|c| c.executed_unverified),
+            sum(|c| c.verified),
+            sum(|c| c.refused),
+            sum(|c| c.kinn_answers),
+            sum(|c| c.kinn_repaired),
+            sum(|c| c.kinn_failed),
+            sum(|c| c.detours),
         );
     }
 }

@@ -58,6 +58,25 @@ pub enum Fusion {
     Fused,
 }
 
+/// What the cell's readings are.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Readings {
+    /// The networks' estimates (the system as built).
+    #[default]
+    Networks,
+    /// An ablation: the simulator's true offset plus Gaussian noise at the precision the paper
+    /// reports for its networks (Table C.5 at 5 000 images: 1.19 mm / 1.13° RMSE for vision;
+    /// Table C.6: 0.433 mm / 0.268° for force; spread evenly over the components), with
+    /// matching filter covariances, and the head always found. The networks still read every
+    /// frame and trace (logged as usual); only the pose they give is replaced.
+    PaperPrecision,
+}
+
+/// Per-component σ of the paper-precision readings: (lateral m, tilt rad).
+const PAPER_VISION_SIGMA: (f64, f64) = (1.19e-3 / 1.732_050_8, 1.13 * 0.017_453_29 / 1.414_213_6);
+const PAPER_FORCE_SIGMA: (f64, f64) = (0.433e-3 / 1.414_213_6, 0.268 * 0.017_453_29 / 1.414_213_6);
+
 /// Settings of the perceiving cell.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -75,6 +94,8 @@ pub struct CellConfig {
     pub gate_chi2: f64,
     /// Disturbances of the cell (all off by default).
     pub disturbances: Disturbances,
+    /// The networks' readings, or the paper-precision ablation.
+    pub readings: Readings,
 }
 
 /// Disturbances of the perceiving cell, each drawn from the episode's seed on its own stream
@@ -190,6 +211,7 @@ impl Default for CellConfig {
             capture_tilt_rad: ALIGNED_TILT_RAD,
             gate_chi2: 13.28,
             disturbances: Disturbances::default(),
+            readings: Readings::Networks,
         }
     }
 }
@@ -347,14 +369,33 @@ impl<'p> PerceivedCell<'p> {
         seed: u64,
     ) -> Result<Self> {
         config.validate()?;
-        let vision_sensor = sensor(
-            "vision",
-            &perception.vision.card().body.predicates.residual_covariance,
-        )?;
-        let force_sensor = sensor(
-            "force",
-            &perception.force.card().body.predicates.residual_covariance,
-        )?;
+        let diagonal = |name: &str, (lateral, tilt): (f64, f64)| {
+            let v = [lateral, lateral, tilt, tilt];
+            let matrix = (0..4)
+                .map(|i| {
+                    (0..4)
+                        .map(|j| if i == j { v[i] * v[i] } else { 0.0 })
+                        .collect()
+                })
+                .collect();
+            PoseSensor::new(name, &FUSED, matrix)
+        };
+        let (vision_sensor, force_sensor) = match config.readings {
+            Readings::Networks => (
+                sensor(
+                    "vision",
+                    &perception.vision.card().body.predicates.residual_covariance,
+                )?,
+                sensor(
+                    "force",
+                    &perception.force.card().body.predicates.residual_covariance,
+                )?,
+            ),
+            Readings::PaperPrecision => (
+                diagonal("vision", PAPER_VISION_SIGMA)?,
+                diagonal("force", PAPER_FORCE_SIGMA)?,
+            ),
+        };
         Ok(Self {
             inner,
             world: world.clone(),
@@ -438,6 +479,26 @@ impl<'p> PerceivedCell<'p> {
         let base = of_text(self.seed, &format!("disturbance.{kind}"));
         let u = |k: u64| unit_f64(stream(base, 3 * *n + k));
         (u(0) < p).then(|| [u(1), u(2)])
+    }
+
+    /// For the paper-precision ablation: `truth` with Gaussian noise of σ (lateral, tilt) per
+    /// component, on its own stream.
+    fn paper_reading(
+        &mut self,
+        sensor: &'static str,
+        truth: [f64; 4],
+        sigma: (f64, f64),
+    ) -> [f64; 4] {
+        let n = self.disturbance_draws.entry(sensor).or_insert(0);
+        *n += 1;
+        let base = of_text(self.seed, &format!("paper_precision.{sensor}"));
+        let k = *n;
+        std::array::from_fn(|i| {
+            let u1 = unit_f64(stream(base, 8 * k + 2 * i as u64)).max(f64::MIN_POSITIVE);
+            let u2 = unit_f64(stream(base, 8 * k + 2 * i as u64 + 1));
+            let g = (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos();
+            truth[i] + g * if i < 2 { sigma.0 } else { sigma.1 }
+        })
     }
 
     /// Logs a disturbance on `/sim/disturbance`.
@@ -686,9 +747,17 @@ impl<'p> PerceivedCell<'p> {
             self.log_disturbance(&key, "reflection", 0, json!({"patch": patch}));
         }
         let (rgb, depth, labels) = render_vision(&scene)?;
-        let reading = self
+        let mut reading = self
             .perception
             .see(&rgb.pixels, depth.as_ref().map(|d| d.pixels.as_slice()))?;
+        if self.config.readings == Readings::PaperPrecision {
+            let [x, y, tx, ty] = self.paper_reading("vision", offset, PAPER_VISION_SIGMA);
+            (reading.pose.x, reading.pose.y) = (x, y);
+            (reading.pose.tilt_x, reading.pose.tilt_y) = (tx, ty);
+            if !reading.symbols.iter().any(|s| s == "pattern") {
+                reading.symbols.push("pattern".to_string());
+            }
+        }
         self.counts.frames += 1;
         let t = 0;
         let frame = format!("{robot}_camera");
@@ -834,7 +903,14 @@ impl<'p> PerceivedCell<'p> {
         params.misalignment.tilt_x_rad = clip(offset[2], FORCE_TILT_RAD);
         params.misalignment.tilt_y_rad = clip(offset[3], FORCE_TILT_RAD);
         let (wrench, labels) = simulate_force(&params)?;
-        let reading = self.perception.feel(&wrench)?;
+        let mut reading = self.perception.feel(&wrench)?;
+        if self.config.readings == Readings::PaperPrecision {
+            let m = &params.misalignment;
+            let truth = [m.dx_m, m.dy_m, m.tilt_x_rad, m.tilt_y_rad];
+            let [x, y, tx, ty] = self.paper_reading("force", truth, PAPER_FORCE_SIGMA);
+            let r = &mut reading.misalignment;
+            (r.x, r.y, r.tilt_x, r.tilt_y) = (x, y, tx, ty);
+        }
         self.counts.explorations += 1;
         let frame = format!("{robot}_ft_sensor");
         let dt_ns = (params.dt_s * 1e9).round() as u64;

@@ -11,6 +11,7 @@ use unbolt_store::ModelStore;
 use unbolt_world::{ContingencySpec, ContingencyWorld, MonitorConfig, World, WorldConfig};
 
 use super::cell::{CellConfig, PerceivedCell};
+use super::families::{Family, pack_spec};
 use super::reach::{Reach, ReachConfig};
 use super::run::Durations;
 use super::runner::{
@@ -34,6 +35,12 @@ pub struct LineRun {
     /// Probability of each hidden trouble (rust, obstacle, mismatched head, familiar scene)
     /// per screw.
     pub rate: f64,
+    /// Each hidden trouble's own probability per screw (instead of `rate`).
+    pub troubles: Option<Troubles>,
+    /// Robots out of service for the whole episode (a single-robot task: `["sau"]`).
+    pub unavailable: Vec<String>,
+    /// The §5.4 task family these settings are (set by the family's preset; names the run).
+    pub family: Option<Family>,
     /// The proposer: `gbfs`, `astar`, `greedy` or `examples`.
     pub proposer: String,
     /// The model store holding the vision and force models.
@@ -63,6 +70,9 @@ impl Default for LineRun {
             seed: 0,
             screws: (1, 1),
             rate: 0.0,
+            troubles: None,
+            unavailable: Vec::new(),
+            family: None,
             proposer: "gbfs".to_string(),
             models: PathBuf::from("models"),
             vision_family: "vision".to_string(),
@@ -87,6 +97,17 @@ impl LineRun {
     /// Checks the settings.
     pub fn validate(&self) -> Result<()> {
         validate_packs(self.episodes, self.screws, self.rate)?;
+        if let Some(t) = &self.troubles {
+            t.validate()?;
+        }
+        for robot in &self.unavailable {
+            if ![unbolt_world::MAU, unbolt_world::SAU].contains(&robot.as_str()) {
+                return Err(Error::InvalidSetting {
+                    key: "unavailable".to_string(),
+                    reason: format!("`{robot}` is not a robot of the cell (mau, sau)"),
+                });
+            }
+        }
         self.cell.validate()?;
         self.reach.validate()?;
         self.world.validate()?;
@@ -150,6 +171,61 @@ impl LineRun {
     }
 }
 
+/// Each hidden trouble's probability per screw.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Troubles {
+    /// Rusted or worn past unscrewing (cut by the SAU first).
+    pub rusted: f64,
+    /// Behind an obstacle (clean_obs first).
+    pub obstacles: f64,
+    /// A head the mounted sleeve does not fit (a sleeve change).
+    pub mismatched: f64,
+    /// In a familiar scene (quick disassembly).
+    pub familiar: f64,
+    /// Sleeve types in the rack, drawn uniformly in this range per pack.
+    pub sleeves: (usize, usize),
+}
+
+impl Default for Troubles {
+    fn default() -> Self {
+        Self {
+            rusted: 0.0,
+            obstacles: 0.0,
+            mismatched: 0.0,
+            familiar: 0.0,
+            sleeves: (2, 4),
+        }
+    }
+}
+
+impl Troubles {
+    /// Checks the probabilities and the sleeve range.
+    pub fn validate(&self) -> Result<()> {
+        for (key, p) in [
+            ("troubles.rusted", self.rusted),
+            ("troubles.obstacles", self.obstacles),
+            ("troubles.mismatched", self.mismatched),
+            ("troubles.familiar", self.familiar),
+        ] {
+            if !(0.0..=1.0).contains(&p) {
+                return Err(Error::InvalidSetting {
+                    key: key.to_string(),
+                    reason: format!("{p} is not a probability in [0, 1]"),
+                });
+            }
+        }
+        let (lo, hi) = self.sleeves;
+        if !(1 <= lo && lo <= hi) {
+            return Err(Error::InvalidSetting {
+                key: "troubles.sleeves".to_string(),
+                reason: format!("({lo}, {hi}) is not a range 1 <= min <= max"),
+            });
+        }
+        Ok(())
+    }
+}
+
 /// The KINN models of a run (none: the exact solver for that robot).
 pub struct Kinn {
     /// The SAU's.
@@ -196,7 +272,7 @@ pub fn run_line(
     });
     let recorded = json!({"settings": settings, "models": models});
     run_episodes(
-        "line",
+        settings.family.map_or("line", Family::name),
         recorded,
         settings.episodes,
         out,
@@ -216,13 +292,25 @@ fn run_episode(
     let i = slot.index;
     let seed = settings.episode_seed(i);
     let screws = settings.episode_screws(i);
-    let spec = ContingencySpec::random(screws, seed, settings.rate);
+    let spec = match &settings.troubles {
+        Some(t) => ContingencySpec {
+            pack: pack_spec(screws, seed, t),
+            ..ContingencySpec::default()
+        },
+        None => ContingencySpec::random(screws, seed, settings.rate),
+    };
     let world_config = WorldConfig {
         seed,
         ..settings.world.clone()
     };
-    let known = spec.known(world)?;
-    let inner = ContingencyWorld::new(world, &spec, &world_config)?;
+    let mut known = spec.known(world)?;
+    let mut inner = ContingencyWorld::new(world, &spec, &world_config)?;
+    let available = &world.bindings().predicates.available;
+    for robot in &settings.unavailable {
+        let atom = unbolt_world::Atom::new(available, &[robot]);
+        known.init.remove(&atom);
+        inner.set_fact(atom, false);
+    }
     let names: Vec<String> = inner.screws_in_world().keys().cloned().collect();
     let reach = Reach::new(
         &settings.reach,
@@ -236,7 +324,10 @@ fn run_episode(
     let metadata = metadata(
         slot.producer,
         [
-            ("scenario", "line".to_string()),
+            (
+                "scenario",
+                settings.family.map_or("line", Family::name).to_string(),
+            ),
             ("episode", i.to_string()),
             ("seed", seed.to_string()),
             ("pack", json_text(&spec)),

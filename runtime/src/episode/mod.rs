@@ -5,6 +5,7 @@
 mod cell;
 mod checks;
 mod contingency;
+mod families;
 mod line;
 mod log;
 mod reach;
@@ -18,7 +19,8 @@ pub use cell::{
 };
 pub use checks::CellChecks;
 pub use contingency::{ContingencyRun, run_contingency};
-pub use line::{LineRun, run_line};
+pub use families::{DEPLOYMENT_DISTURBANCE_RATE, Family};
+pub use line::{Kinn, LineRun, Troubles, run_line};
 pub use log::{
     EpisodeLog, EpisodeRecord, LoggedMessage, METADATA_NAME, SIM_EPOCH_NS, Written, read_episode,
 };
