@@ -6,6 +6,7 @@
 //! `unbolt report` writes ([`build_index`], [`write_index`]) with its PNG plots.
 
 mod continual;
+mod deployment;
 mod error;
 mod fig8;
 mod format;
@@ -17,9 +18,11 @@ mod planning;
 mod plot;
 mod relabel_bench;
 mod report;
+mod runtime_bench;
 mod throughput;
 
 pub use continual::{ContinualRow, HeldOutErrors, continual_markdown};
+pub use deployment::{DeploymentRow, deployment_markdown};
 pub use error::{Error, Result};
 pub use fig8::fig8_markdown;
 pub use format::{DEG, opt, pct};
@@ -33,6 +36,7 @@ pub use relabel_bench::{
     relabel_throughput_markdown,
 };
 pub use report::write_report;
+pub use runtime_bench::{EPISODE_GOAL_S, MCAP_GOAL_MB_S, RuntimeBench, runtime_bench_markdown};
 pub use throughput::{
     Comparison, PytorchRun, ThroughputReport, ThroughputRow, throughput_markdown,
 };

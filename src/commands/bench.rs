@@ -26,6 +26,10 @@ pub enum BenchCommand {
     /// figures on the same files when `--python` names the JSON that bench/relabel/relabel.py
     /// wrote. Writes reports/relabel-throughput.{md,json}.
     Relabel(BenchRelabelArgs),
+    /// Runtime throughput: whole 24-screw two-robot episodes (rendering, inference, planning,
+    /// checks, MCAP logging) timed, and the MCAP writer's MB/s over their logs; against the
+    /// goals of ≤ 10 s per episode and ≥ 100 MB/s. Writes reports/runtime.{md,json}.
+    Runtime(BenchRuntimeArgs),
 }
 
 /// Runs one benchmark.
@@ -34,7 +38,136 @@ pub fn run(cmd: &BenchCommand) -> Result<ExitCode> {
         BenchCommand::Kinn(args) => bench_kinn(args),
         BenchCommand::Train(args) => bench_train(args),
         BenchCommand::Relabel(args) => bench_relabel(args),
+        BenchCommand::Runtime(args) => bench_runtime(args),
     }
+}
+
+/// Arguments of `unbolt bench runtime`.
+#[derive(Debug, Args)]
+pub struct BenchRuntimeArgs {
+    /// Model store with the current `vision` and `force` models (and the KINN models named by
+    /// --sau-kinn / --mau-kinn).
+    #[arg(long, default_value = "models")]
+    models: PathBuf,
+    /// Episodes timed (seeds 0..N of --seed's stream).
+    #[arg(long, default_value_t = 5)]
+    episodes: usize,
+    /// Screws per pack.
+    #[arg(long, default_value_t = 24)]
+    screws: usize,
+    /// Seed of the packs.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// The SAU's KINN model in --models (`family` or `family/version`); default: the exact
+    /// solver.
+    #[arg(long)]
+    sau_kinn: Option<String>,
+    /// The MAU's KINN model.
+    #[arg(long)]
+    mau_kinn: Option<String>,
+    /// Readings: `networks` or `paper-precision`.
+    #[arg(long, default_value = "networks")]
+    readings: String,
+    /// Passes writing every log again.
+    #[arg(long, default_value_t = 5)]
+    write_repeats: usize,
+    /// Scratch directory for the episodes (default: a temporary one, removed afterwards).
+    #[arg(long)]
+    work: Option<PathBuf>,
+    /// Directory of runtime.md / runtime.json.
+    #[arg(long, default_value = "reports")]
+    out: PathBuf,
+}
+
+/// `unbolt bench runtime`.
+fn bench_runtime(args: &BenchRuntimeArgs) -> Result<ExitCode> {
+    use unbolt_runtime::episode::{
+        Family, LineRun, Readings, read_episode, rewrite_episode, run_line,
+    };
+    let readings = match args.readings.as_str() {
+        "networks" => Readings::Networks,
+        "paper-precision" => Readings::PaperPrecision,
+        other => anyhow::bail!("--readings: `{other}` is not networks or paper-precision"),
+    };
+    anyhow::ensure!(args.episodes >= 1, "--episodes: at least 1");
+    anyhow::ensure!(args.write_repeats >= 1, "--write-repeats: at least 1");
+    let scratch = match &args.work {
+        Some(dir) => dir.clone(),
+        None => std::env::temp_dir().join(format!("unbolt-bench-runtime-{}", std::process::id())),
+    };
+    // Every episode is run, never reused from an earlier run.
+    let _ = std::fs::remove_dir_all(&scratch);
+    let mut base = LineRun {
+        episodes: args.episodes,
+        seed: args.seed,
+        models: args.models.clone(),
+        ..LineRun::default()
+    };
+    base.reach.sau_kinn = args.sau_kinn.clone();
+    base.reach.mau_kinn = args.mau_kinn.clone();
+    let mut settings = Family::Rusted.settings(&base);
+    settings.screws = (args.screws, args.screws);
+    settings.monitor.max_replans = unbolt_runtime::episode::REPLANS_PER_SCREW * args.screws;
+    settings.cell.readings = readings;
+    let episodes_dir = scratch.join("episodes");
+    let progress = bar(args.episodes as u64, "episodes");
+    let summary = run_line(&settings, &episodes_dir, &mut |d, _| {
+        progress.set_position(d as u64)
+    })
+    .with_context(|| format!("running episodes into {}", episodes_dir.display()))?;
+    progress.finish_and_clear();
+    let records = summary
+        .episodes
+        .iter()
+        .map(|e| read_episode(&episodes_dir.join(&e.log)))
+        .collect::<std::result::Result<Vec<_>, _>>()?;
+    let rewrite_dir = scratch.join("rewrite");
+    std::fs::create_dir_all(&rewrite_dir)
+        .with_context(|| format!("creating {}", rewrite_dir.display()))?;
+    let mut write_s = Vec::with_capacity(args.write_repeats);
+    let mut log_bytes = 0;
+    for _ in 0..args.write_repeats {
+        let start = std::time::Instant::now();
+        log_bytes = 0;
+        for (i, r) in records.iter().enumerate() {
+            log_bytes += rewrite_episode(r, &rewrite_dir.join(format!("{i}.mcap")))?.bytes;
+        }
+        write_s.push(start.elapsed().as_secs_f64());
+    }
+    if args.work.is_none() {
+        let _ = std::fs::remove_dir_all(&scratch);
+    }
+    let e = &summary.episodes;
+    let perception: Vec<_> = e.iter().filter_map(|e| e.perception).collect();
+    let bench = unbolt_eval::RuntimeBench {
+        command: std::env::args().collect::<Vec<_>>().join(" "),
+        profile: build_profile().to_string(),
+        cpu: cpu_model(),
+        screws: args.screws,
+        readings: args.readings.replace('-', "_"),
+        episode_s: e.iter().map(|e| e.wall_s).collect(),
+        primitives: e.iter().map(|e| e.primitives).collect(),
+        frames: perception.iter().map(|c| c.frames).sum(),
+        explorations: perception.iter().map(|c| c.explorations).sum(),
+        configurations: e.iter().filter_map(|e| e.reach).map(|c| c.executed).sum(),
+        success: e.iter().map(|e| e.success).collect(),
+        log_bytes,
+        messages: records.iter().map(|r| r.messages.len() as u64).sum(),
+        write_s,
+    };
+    let md = unbolt_eval::runtime_bench_markdown(&bench);
+    let mut json = serde_json::to_value(&bench)?;
+    json["median_episode_s"] = serde_json::json!(bench.median_episode_s());
+    json["mcap_mb_per_s"] = serde_json::json!(bench.mcap_mb_s());
+    json["goals"] = serde_json::json!({
+        "episode_s": unbolt_eval::EPISODE_GOAL_S,
+        "mcap_mb_per_s": unbolt_eval::MCAP_GOAL_MB_S,
+    });
+    json["settings"] = summary.settings.clone();
+    let (md_path, _) = unbolt_eval::write_report(&args.out, "runtime", &md, json)?;
+    println!("{md}");
+    println!("wrote {}", md_path.display());
+    Ok(ExitCode::SUCCESS)
 }
 
 /// Arguments of `unbolt bench kinn`.

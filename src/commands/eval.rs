@@ -35,6 +35,11 @@ pub enum EvalCommand {
     /// the current models → relabel → retrain → gate), each iteration's task success and
     /// replans beside the paper's; reports/table3.{md,json}.
     Continual(EvalContinualArgs),
+    /// Deployment (§5.4): the five task families (`unbolt run --scenario large-scale` …
+    /// `rusted`) with the disturbances on, with the networks' readings and with the
+    /// paper-precision ablation; single- and multi-robot success beside the paper's 98.75 % and
+    /// 98.5 %, and the configurations executed unverified (goal 0); reports/deployment.{md,json}.
+    Deployment(EvalDeploymentArgs),
 }
 
 /// Runs one report.
@@ -44,6 +49,7 @@ pub fn run(cmd: &EvalCommand) -> Result<ExitCode> {
         EvalCommand::Predicates(args) => eval_predicates(args),
         EvalCommand::Fusion(args) => eval_fusion(args),
         EvalCommand::Continual(args) => eval_continual(args),
+        EvalCommand::Deployment(args) => eval_deployment(args),
     }
 }
 
@@ -353,6 +359,176 @@ fn eval_fusion(args: &EvalFusionArgs) -> Result<ExitCode> {
     let md = unbolt_eval::fusion_markdown(&rows, &how);
     let json = serde_json::json!({"rows": rows, "runs": runs, "how": how});
     let (md_path, _) = unbolt_eval::write_report(&args.out, "c4", &md, json)?;
+    println!("{md}");
+    println!("wrote {}", md_path.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Arguments of `unbolt eval deployment`.
+#[derive(Debug, Args)]
+pub struct EvalDeploymentArgs {
+    /// Model store with the current `vision` and `force` models (and the KINN models named by
+    /// --sau-kinn / --mau-kinn).
+    #[arg(long, default_value = "models")]
+    models: PathBuf,
+    /// Episodes per family and readings.
+    #[arg(long, default_value_t = 20)]
+    episodes: usize,
+    /// Seed of every pack, scene, trace and disturbance (the same for every row of a family).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// The SAU's KINN model in --models (`family` or `family/version`); default: the exact
+    /// solver.
+    #[arg(long)]
+    sau_kinn: Option<String>,
+    /// The MAU's KINN model (`kinn-mau-dc` or `kinn-mau-wbc`, or `family/version`).
+    #[arg(long)]
+    mau_kinn: Option<String>,
+    /// Readings: `networks`, `paper-precision` (the ablation) or `both`.
+    #[arg(long, default_value = "both")]
+    readings: String,
+    /// Only these families (comma-separated; default all five).
+    #[arg(long)]
+    families: Option<String>,
+    /// Where each row's episodes are logged (`<work>/<readings>/<family>/`).
+    #[arg(long, default_value = "runs/deployment")]
+    work: PathBuf,
+    /// Directory for deployment.md / deployment.json.
+    #[arg(long, default_value = "reports")]
+    out: PathBuf,
+}
+
+/// `unbolt eval deployment`.
+fn eval_deployment(args: &EvalDeploymentArgs) -> Result<ExitCode> {
+    use unbolt_runtime::episode::{Family, LineRun, Readings, run_line};
+    let readings: Vec<(&str, Readings)> = match args.readings.as_str() {
+        "networks" => vec![("networks", Readings::Networks)],
+        "paper-precision" => vec![("paper_precision", Readings::PaperPrecision)],
+        "both" => vec![
+            ("networks", Readings::Networks),
+            ("paper_precision", Readings::PaperPrecision),
+        ],
+        other => {
+            anyhow::bail!("--readings: `{other}` is not one of networks, paper-precision, both")
+        }
+    };
+    let families: Vec<Family> = match &args.families {
+        None => Family::ALL.to_vec(),
+        Some(list) => list
+            .split(',')
+            .map(|f| {
+                f.trim()
+                    .parse::<Family>()
+                    .map_err(|e| anyhow::anyhow!("--families: {e}"))
+            })
+            .collect::<Result<_>>()?,
+    };
+    let mut rows = Vec::new();
+    let mut runs = Vec::new();
+    for (name, kind) in &readings {
+        for family in &families {
+            let mut base = LineRun {
+                episodes: args.episodes,
+                seed: args.seed,
+                models: args.models.clone(),
+                ..LineRun::default()
+            };
+            base.reach.sau_kinn = args.sau_kinn.clone();
+            base.reach.mau_kinn = args.mau_kinn.clone();
+            let mut settings = family.settings(&base);
+            settings.cell.readings = *kind;
+            let out = args.work.join(name).join(family.name());
+            let bar = crate::progress::bar(args.episodes as u64, &format!("{name} {family}"));
+            let summary = run_line(&settings, &out, &mut |done, _| {
+                bar.set_position(done as u64)
+            })
+            .with_context(|| format!("running {family} ({name}) into {}", out.display()))?;
+            bar.finish_and_clear();
+            let e = &summary.episodes;
+            let perception: Vec<_> = e.iter().filter_map(|e| e.perception).collect();
+            let reach: Vec<_> = e.iter().filter_map(|e| e.reach).collect();
+            let d = |c: &unbolt_runtime::episode::DisturbanceCounts| {
+                c.illumination + c.reflection + c.obstacle + c.slip + c.dropout
+            };
+            rows.push(unbolt_eval::DeploymentRow {
+                family: family.name().to_string(),
+                multi_robot: family.multi_robot(),
+                readings: name.to_string(),
+                episodes: e.len(),
+                successes: e.iter().filter(|e| e.success).count(),
+                screws: e.iter().map(|e| e.screws).sum(),
+                mean_replans: summary.mean_replans,
+                mean_primitives: summary.mean_primitives,
+                insertions: perception.iter().map(|c| c.insertions).sum(),
+                missed_insertions: perception.iter().map(|c| c.missed_insertions).sum(),
+                executed: reach.iter().map(|c| c.executed).sum(),
+                executed_unverified: reach.iter().map(|c| c.executed_unverified).sum(),
+                refused: reach.iter().map(|c| c.refused).sum(),
+                disturbances: perception.iter().map(|c| d(&c.disturbed)).sum(),
+                rrcr: summary.rrcr,
+                wall_s: summary.wall_s,
+            });
+            println!(
+                "{family} ({name}): {:.1} % of {} episodes",
+                summary.success_pct,
+                e.len()
+            );
+            runs.push(serde_json::json!({
+                "family": family.name(),
+                "readings": name,
+                "describe": family.describe(),
+                "run": out.display().to_string(),
+                "settings": summary.settings,
+            }));
+        }
+    }
+    let models = runs
+        .first()
+        .map(|r| r["settings"]["models"].clone())
+        .unwrap_or_default();
+    let families_text: Vec<String> = families
+        .iter()
+        .map(|f| format!("**{}**: {}", f.name(), f.describe()))
+        .collect();
+    let how = format!(
+        "Measured by `unbolt eval deployment --models {} --episodes {} --seed {}{}{}`: {} \
+         episodes per family and readings in the perceiving cell on `line` scenes (`unbolt run \
+         --scenario <family>`), the same packs, scenes and disturbances in both readings' rows; \
+         the vision model {} and the force model {}; the SAU solved by {} and the MAU by {} \
+         (every configuration verified before it is sent). Disturbances on at {} per event \
+         (illumination and reflections per frame, an obstacle per engagement, a slip per \
+         insertion, a dropout per aim). A head is captured when the sleeve's offset is within \
+         1.5 mm and 2°; an episode may replan {} times per screw of its family's largest pack. \
+         `paper_precision` is an ablation, not the system: the pose readings are the \
+         simulator's truth plus noise at the precision the paper reports for its networks \
+         (Tables C.5 and C.6), so its rows show what the world model, the checks and the \
+         recovery do when perception is as precise as the paper's. The paper measured real \
+         packs on the line; these are simulated.\n\nFamilies: {}.",
+        args.models.display(),
+        args.episodes,
+        args.seed,
+        args.sau_kinn
+            .as_ref()
+            .map_or(String::new(), |k| format!(" --sau-kinn {k}")),
+        args.mau_kinn
+            .as_ref()
+            .map_or(String::new(), |k| format!(" --mau-kinn {k}")),
+        args.episodes,
+        models["vision"]["version"].as_str().unwrap_or("?"),
+        models["force"]["version"].as_str().unwrap_or("?"),
+        args.sau_kinn
+            .as_deref()
+            .unwrap_or("the exact closed-form solver"),
+        args.mau_kinn
+            .as_deref()
+            .unwrap_or("the exact solver (base search beside the pack)"),
+        unbolt_runtime::episode::DEPLOYMENT_DISTURBANCE_RATE,
+        unbolt_runtime::episode::REPLANS_PER_SCREW,
+        families_text.join("; "),
+    );
+    let md = unbolt_eval::deployment_markdown(&rows, &how);
+    let json = serde_json::json!({"rows": rows, "runs": runs, "how": how});
+    let (md_path, _) = unbolt_eval::write_report(&args.out, "deployment", &md, json)?;
     println!("{md}");
     println!("wrote {}", md_path.display());
     Ok(ExitCode::SUCCESS)

@@ -499,3 +499,47 @@ fn disturbances_show_in_what_the_cell_renders_and_logs_and_repeat_with_the_seed(
         assert!(kinds.contains(kind), "{kind} never happened: {kinds:?}");
     }
 }
+
+#[test]
+fn eval_deployment_writes_both_groups_beside_the_papers_and_sends_nothing_unverified() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("reports");
+    let stdout = ok(&unbolt(&[
+        "eval",
+        "deployment",
+        "--models",
+        path(perception_models()),
+        "--episodes",
+        "1",
+        "--families",
+        "obstacles,rusted",
+        "--work",
+        path(&dir.path().join("work")),
+        "--out",
+        path(&out),
+    ]));
+    assert!(stdout.contains("obstacles (networks)"), "{stdout}");
+    let md = std::fs::read_to_string(out.join("deployment.md")).unwrap();
+    assert!(md.contains("| single-robot | networks | 98.75 % |"), "{md}");
+    assert!(
+        md.contains("| multi-robot | paper_precision | 98.50 % |"),
+        "{md}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("deployment.json")).unwrap())
+            .unwrap();
+    let rows = json["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 4);
+    for r in rows {
+        assert_eq!(r["executed_unverified"], 0, "{r}");
+        assert!(r["executed"].as_u64().unwrap() >= 1, "{r}");
+    }
+    assert!(json["producer"]["version"].is_string(), "{json}");
+    // The rows' episodes are on disk, one directory per readings and family.
+    for readings in ["networks", "paper_precision"] {
+        for family in ["obstacles", "rusted"] {
+            let run = dir.path().join("work").join(readings).join(family);
+            assert!(run.join("episode-0000.mcap").exists(), "{}", run.display());
+        }
+    }
+}

@@ -138,6 +138,23 @@ impl EpisodeLog {
     }
 }
 
+/// Writes `record` again to `path` through the episode logger (every message re-encoded as
+/// JSON, chunked, compressed, indexed): what `unbolt bench runtime` times as MCAP writing.
+pub fn rewrite_episode(record: &EpisodeRecord, path: &Path) -> Result<Written> {
+    let mut log = EpisodeLog::create(path, record.metadata.clone())?;
+    for m in &record.messages {
+        let topic = super::schemas::ALL
+            .into_iter()
+            .find(|t| t.name == m.topic)
+            .ok_or_else(|| Error::Log {
+                path: path.to_path_buf(),
+                reason: format!("no schema for topic {}", m.topic),
+            })?;
+        log.write(topic, m.sim_ns, &m.data)?;
+    }
+    log.finish()
+}
+
 /// One message read back.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LoggedMessage {

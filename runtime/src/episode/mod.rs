@@ -15,14 +15,15 @@ mod schemas;
 
 pub use cell::{
     CellConfig, CellMessage, DisturbanceCounts, Disturbances, Fusion, PerceivedCell,
-    PerceptionCounts,
+    PerceptionCounts, Readings,
 };
 pub use checks::CellChecks;
 pub use contingency::{ContingencyRun, run_contingency};
-pub use families::{DEPLOYMENT_DISTURBANCE_RATE, Family};
+pub use families::{DEPLOYMENT_DISTURBANCE_RATE, Family, REPLANS_PER_SCREW};
 pub use line::{Kinn, LineRun, Troubles, run_line};
 pub use log::{
     EpisodeLog, EpisodeRecord, LoggedMessage, METADATA_NAME, SIM_EPOCH_NS, Written, read_episode,
+    rewrite_episode,
 };
 pub use reach::{Planned, Reach, ReachConfig, ReachCounts, Stage, sau_default_scene};
 pub use run::{CellSource, Durations, LoggedEpisode, run_logged};
