@@ -543,3 +543,59 @@ fn eval_deployment_writes_both_groups_beside_the_papers_and_sends_nothing_unveri
         }
     }
 }
+
+#[test]
+fn a_family_settings_file_overrides_the_preset_and_a_typo_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let typo = dir.path().join("typo.toml");
+    std::fs::write(&typo, "[cell.disturbances]\ndropuot = 0.1\n").unwrap();
+    let out = unbolt(&[
+        "run",
+        "--scenario",
+        "obstacles",
+        "--config",
+        path(&typo),
+        "--models",
+        path(perception_models()),
+        "--out",
+        path(&dir.path().join("never")),
+    ]);
+    assert!(!out.status.success());
+    let err = crate::common::text(&out.stderr);
+    assert!(
+        err.contains("typo.toml") && err.contains("dropuot"),
+        "{err}"
+    );
+    assert!(err.contains("line 2"), "{err}");
+    assert!(!dir.path().join("never").join("episode-0000.mcap").exists());
+    // A key the file sets replaces the family's; the rest of the preset stays.
+    let over = dir.path().join("over.toml");
+    std::fs::write(
+        &over,
+        "screws = [2, 2]\n[cell.disturbances]\ndropout = 0.0\n",
+    )
+    .unwrap();
+    let run = dir.path().join("run");
+    ok(&unbolt(&[
+        "run",
+        "--scenario",
+        "obstacles",
+        "--config",
+        path(&over),
+        "--models",
+        path(perception_models()),
+        "--episodes",
+        "1",
+        "--out",
+        path(&run),
+    ]));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("summary.json")).unwrap()).unwrap();
+    let s = &summary["settings"]["settings"];
+    assert_eq!(summary["scenario"], "obstacles");
+    assert_eq!(s["screws"], serde_json::json!([2, 2]));
+    assert_eq!(s["cell"]["disturbances"]["dropout"], 0.0);
+    assert_eq!(s["cell"]["disturbances"]["slip"], 0.05);
+    assert_eq!(s["troubles"]["obstacles"], 0.3);
+    assert_eq!(s["unavailable"], serde_json::json!(["sau"]));
+}
