@@ -92,7 +92,21 @@ fn producer() -> unbolt_store::Producer {
     }
 }
 
+/// Pins `RAYON_NUM_THREADS` (when unset) to the thread count candle picks, so that candle
+/// does not re-read `/proc` on every CPU matrix product (`unbolt_runtime::inference_threads`);
+/// rayon's pool and candle's kernels then share that count.
+#[allow(unsafe_code)]
+fn pin_inference_threads() {
+    if std::env::var_os("RAYON_NUM_THREADS").is_none() {
+        let threads = unbolt_runtime::inference_threads();
+        // SAFETY: the first thing main does, before any other thread exists, so nothing reads
+        // the environment concurrently.
+        unsafe { std::env::set_var("RAYON_NUM_THREADS", threads.to_string()) };
+    }
+}
+
 fn main() -> ExitCode {
+    pin_inference_threads();
     unbolt_store::Producer::register(producer());
     let cli = Cli::parse();
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()

@@ -23,3 +23,14 @@ pub use force::ForceNet;
 pub use kinn::KinnNet;
 pub use perception::{ForceReading, ModelRef, Perception, PoseEstimate, VisionReading};
 pub use vision::VisionNet;
+
+/// The thread count candle's CPU kernels use (its own choice: `RAYON_NUM_THREADS` when set,
+/// else the CPUs this process may run on).
+///
+/// candle asks for it on every CPU matrix product and, without `RAYON_NUM_THREADS`, finds it
+/// by reading the process's CPU mask and `/proc/cpuinfo` each time; a program that sets the
+/// variable to this value once, before it starts any thread, keeps candle's choice and drops
+/// those reads (the `unbolt` binary does).
+pub fn inference_threads() -> usize {
+    candle_core::utils::get_num_threads()
+}

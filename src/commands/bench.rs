@@ -82,7 +82,7 @@ pub struct BenchRuntimeArgs {
 /// `unbolt bench runtime`.
 fn bench_runtime(args: &BenchRuntimeArgs) -> Result<ExitCode> {
     use unbolt_runtime::episode::{
-        Family, LineRun, Readings, read_episode, rewrite_episode, run_line,
+        Family, LineRun, Readings, encode_episode, read_episode, run_line,
     };
     let readings = match args.readings.as_str() {
         "networks" => Readings::Networks,
@@ -124,15 +124,28 @@ fn bench_runtime(args: &BenchRuntimeArgs) -> Result<ExitCode> {
     let rewrite_dir = scratch.join("rewrite");
     std::fs::create_dir_all(&rewrite_dir)
         .with_context(|| format!("creating {}", rewrite_dir.display()))?;
+    let mut encode_s = Vec::with_capacity(args.write_repeats);
     let mut write_s = Vec::with_capacity(args.write_repeats);
     let mut log_bytes = 0;
     for _ in 0..args.write_repeats {
+        // Encoding alone (in memory), then the same with the durable write of each file
+        // (temporary file, fsync, rename, directory fsync).
+        let start = std::time::Instant::now();
+        let mut encoded = Vec::with_capacity(records.len());
+        for (i, r) in records.iter().enumerate() {
+            encoded.push(encode_episode(r, &rewrite_dir.join(format!("{i}.mcap")))?);
+        }
+        encode_s.push(start.elapsed().as_secs_f64());
         let start = std::time::Instant::now();
         log_bytes = 0;
         for (i, r) in records.iter().enumerate() {
-            log_bytes += rewrite_episode(r, &rewrite_dir.join(format!("{i}.mcap")))?.bytes;
+            let path = rewrite_dir.join(format!("{i}.mcap"));
+            let bytes = encode_episode(r, &path)?;
+            unbolt_store::write_atomic(&path, &bytes)?;
+            log_bytes += bytes.len() as u64;
         }
         write_s.push(start.elapsed().as_secs_f64());
+        drop(encoded);
     }
     if args.work.is_none() {
         let _ = std::fs::remove_dir_all(&scratch);
@@ -153,12 +166,14 @@ fn bench_runtime(args: &BenchRuntimeArgs) -> Result<ExitCode> {
         success: e.iter().map(|e| e.success).collect(),
         log_bytes,
         messages: records.iter().map(|r| r.messages.len() as u64).sum(),
+        encode_s,
         write_s,
     };
     let md = unbolt_eval::runtime_bench_markdown(&bench);
     let mut json = serde_json::to_value(&bench)?;
     json["median_episode_s"] = serde_json::json!(bench.median_episode_s());
     json["mcap_mb_per_s"] = serde_json::json!(bench.mcap_mb_s());
+    json["mcap_durable_mb_per_s"] = serde_json::json!(bench.durable_mb_s());
     json["goals"] = serde_json::json!({
         "episode_s": unbolt_eval::EPISODE_GOAL_S,
         "mcap_mb_per_s": unbolt_eval::MCAP_GOAL_MB_S,

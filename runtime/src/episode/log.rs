@@ -118,16 +118,19 @@ impl EpisodeLog {
         Ok(())
     }
 
-    /// Finishes the file (summary, indexes, statistics) and writes it atomically.
-    pub fn finish(self) -> Result<Written> {
+    /// Finishes the file (summary, indexes, statistics) in memory: its bytes.
+    fn finish_bytes(self) -> Result<Vec<u8>> {
         let EpisodeLog {
-            path,
-            mut writer,
-            messages,
-            ..
+            path, mut writer, ..
         } = self;
         writer.finish().map_err(mcap_error(&path))?;
-        let bytes = writer.into_inner().into_inner();
+        Ok(writer.into_inner().into_inner())
+    }
+
+    /// Finishes the file (summary, indexes, statistics) and writes it atomically.
+    pub fn finish(self) -> Result<Written> {
+        let (path, messages) = (self.path.clone(), self.messages);
+        let bytes = self.finish_bytes()?;
         unbolt_store::write_atomic(&path, &bytes)?;
         Ok(Written {
             path,
@@ -138,9 +141,10 @@ impl EpisodeLog {
     }
 }
 
-/// Writes `record` again to `path` through the episode logger (every message re-encoded as
-/// JSON, chunked, compressed, indexed): what `unbolt bench runtime` times as MCAP writing.
-pub fn rewrite_episode(record: &EpisodeRecord, path: &Path) -> Result<Written> {
+/// Encodes `record` again through the episode logger, in memory (every message re-encoded as
+/// JSON, chunked, zstd-compressed, indexed, the summary written): the MCAP encoding that
+/// `unbolt bench runtime` times; returns the file's bytes. `path` names it in errors.
+pub fn encode_episode(record: &EpisodeRecord, path: &Path) -> Result<Vec<u8>> {
     let mut log = EpisodeLog::create(path, record.metadata.clone())?;
     for m in &record.messages {
         let topic = super::schemas::ALL
@@ -152,7 +156,7 @@ pub fn rewrite_episode(record: &EpisodeRecord, path: &Path) -> Result<Written> {
             })?;
         log.write(topic, m.sim_ns, &m.data)?;
     }
-    log.finish()
+    log.finish_bytes()
 }
 
 /// One message read back.

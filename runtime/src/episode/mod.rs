@@ -22,8 +22,8 @@ pub use contingency::{ContingencyRun, run_contingency};
 pub use families::{DEPLOYMENT_DISTURBANCE_RATE, Family, REPLANS_PER_SCREW};
 pub use line::{Kinn, LineRun, Troubles, run_line};
 pub use log::{
-    EpisodeLog, EpisodeRecord, LoggedMessage, METADATA_NAME, SIM_EPOCH_NS, Written, read_episode,
-    rewrite_episode,
+    EpisodeLog, EpisodeRecord, LoggedMessage, METADATA_NAME, SIM_EPOCH_NS, Written, encode_episode,
+    read_episode,
 };
 pub use reach::{Planned, Reach, ReachConfig, ReachCounts, Stage, sau_default_scene};
 pub use run::{CellSource, Durations, LoggedEpisode, run_logged};
