@@ -40,7 +40,7 @@ use super::schemas::{
     TRUTH, Topic, VISION, WRENCH,
 };
 use crate::error::{Error, Result};
-use crate::perception::Perception;
+use crate::perception::{Perception, VisionReading};
 
 /// The pose components the filter tracks, tool (camera) frame.
 const FUSED: [&str; 4] = ["x", "y", "tilt_x", "tilt_y"];
@@ -841,10 +841,31 @@ impl<'p> PerceivedCell<'p> {
                 .set_fact(self.atom(&p.aim, &[robot, screw]), false);
             return Ok(());
         }
-        if !used {
-            return Ok(());
+        if used {
+            self.fuse_vision(&key, &reading, t)?;
         }
-        let engagement = self.engaged.get_mut(&key).expect("engaged above");
+        if self.engaged[&key].accepted == 0 {
+            // No fine pose of this screw is known (the reading was not used, or the filter's
+            // gate refused it): target_aim is not observed (rule 15 would refuse the
+            // insertion). With force available the head's pattern stands and force explores
+            // from here; without it, the camera looks again.
+            self.inner
+                .set_fact(self.atom(&p.aim, &[robot, screw]), false);
+            if self.config.fusion == Fusion::Vision {
+                self.inner
+                    .set_fact(self.atom(&p.pattern, &[robot, screw]), false);
+            } else {
+                self.inner
+                    .set_fact(self.atom(&p.above, &[robot, screw]), false);
+            }
+        }
+        Ok(())
+    }
+
+    /// Fuses a vision reading into `key`'s filter and follows the estimate.
+    fn fuse_vision(&mut self, key: &Key, reading: &VisionReading, t: u64) -> Result<()> {
+        let (robot, screw) = (key.0.as_str(), key.1.as_str());
+        let engagement = self.engaged.get_mut(key).expect("engaged above");
         // The frame shows the offset from the tool now: a measurement of the arrival pose
         // once the tool's own motion is added back.
         let e = &reading.pose;
@@ -858,7 +879,7 @@ impl<'p> PerceivedCell<'p> {
         if innovation.accepted {
             engagement.accepted += 1;
         }
-        let correction = self.follow(&key, t)?;
+        let correction = self.follow(key, t)?;
         let step = FusionStep {
             sensor: "vision",
             measured,
@@ -866,7 +887,7 @@ impl<'p> PerceivedCell<'p> {
             disagreement: false,
             correction,
         };
-        let message = Self::fusion_message(robot, screw, &step, &self.engaged[&key].filter);
+        let message = Self::fusion_message(robot, screw, &step, &self.engaged[key].filter);
         self.emit(FUSION, t, message);
         Ok(())
     }
