@@ -264,6 +264,30 @@ fn eval_fusion_writes_the_three_rows_beside_the_papers() {
         let record = read_episode(&vision_logs.join(format!("episode-{i:04}.mcap"))).unwrap();
         assert_eq!(record.topic("/perception/force").count(), 0);
     }
+    // Force only explores before its first insertion (its frames give no fine pose), and
+    // every row's insertions go down (none is refused for want of a fine pose).
+    for i in 0..2 {
+        let record = read_episode(
+            &dir.path()
+                .join("runs/force")
+                .join(format!("episode-{i:04}.mcap")),
+        )
+        .unwrap();
+        let m = &record.messages;
+        let first_insert = m.iter().position(|m| m.topic == "/cell/insertion");
+        let first_force = m.iter().position(|m| m.topic == "/perception/force");
+        if let Some(insert) = first_insert {
+            assert!(first_force.is_some_and(|f| f < insert), "episode {i}");
+        }
+        let blocked_for_rule_15 = record
+            .topic("/world/decisions")
+            .filter(|d| d.data["decision"] == "blocked" && d.data["rule"] == 15)
+            .count();
+        assert_eq!(blocked_for_rule_15, 0, "episode {i}");
+    }
+    for row in rows {
+        assert!(row["insertions"].as_u64().unwrap() >= 1, "{row}");
+    }
     assert!(json["producer"].is_object());
 }
 
