@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
-use unbolt_store::{ModelStore, Producer, sha256_hex, write_atomic};
+use unbolt_store::{ModelStore, Producer, printable, sha256_hex, write_atomic};
 
 use crate::error::{Error, Result};
 
@@ -207,7 +207,7 @@ pub fn read_header(dir: &Path) -> Result<CardHeader> {
         .map(|card| card.header)
         .map_err(|e| Error::Card {
             path,
-            reason: e.to_string(),
+            reason: printable(&e.to_string()),
         })
 }
 
@@ -227,12 +227,16 @@ fn parse_card<B: CardBody>(path: &Path, text: &str) -> Result<Card<B>> {
     {
         return Err(Error::Card {
             path: path.to_path_buf(),
-            reason: format!("a {kind} model, expected a {} model", B::KIND.name()),
+            reason: format!(
+                "a {} model, expected a {} model",
+                printable(kind),
+                B::KIND.name()
+            ),
         });
     }
     serde_json::from_str(text).map_err(|e| Error::Card {
         path: path.to_path_buf(),
-        reason: e.to_string(),
+        reason: printable(&e.to_string()),
     })
 }
 
@@ -240,7 +244,7 @@ fn parse_card<B: CardBody>(path: &Path, text: &str) -> Result<Card<B>> {
 fn check_format(path: &Path, text: &str) -> Result<serde_json::Value> {
     let value: serde_json::Value = serde_json::from_str(text).map_err(|e| Error::Card {
         path: path.to_path_buf(),
-        reason: format!("not JSON: {e}"),
+        reason: format!("not JSON: {}", printable(&e.to_string())),
     })?;
     let expected = format!("{CARD_FORMAT} v{CARD_VERSION}");
     let header = &value["header"];
@@ -257,7 +261,8 @@ fn check_format(path: &Path, text: &str) -> Result<serde_json::Value> {
     };
     Err(Error::CardFormat {
         path: path.to_path_buf(),
-        found,
+        // Quoted from the file: a damaged format string may hold a control character.
+        found: printable(&found),
         expected,
     })
 }
@@ -313,12 +318,19 @@ mod tests {
                 "unbolt-model-card v1",
             ),
             ("{}", "unknown"),
+            // Found by `card_mutations_never_panic`: a damaged format string with an escaped
+            // line break made a two-line error.
+            (
+                r#"{"header": {"format": "unbolt-\ncard", "card_version": 2}}"#,
+                "unbolt-\\ncard v2",
+            ),
         ] {
             std::fs::write(tmp.path().join(CARD_FILE), text).unwrap();
             let err = Card::<Body>::read(tmp.path()).unwrap_err();
             assert!(matches!(err, Error::CardFormat { .. }), "{err}");
             assert!(err.to_string().contains(found), "{err}");
             assert!(err.to_string().contains("card.json"), "{err}");
+            assert_eq!(err.to_string().lines().count(), 1, "{err}");
         }
         std::fs::write(tmp.path().join(CARD_FILE), "{not json").unwrap();
         assert!(Card::<Body>::read(tmp.path()).is_err());
@@ -342,7 +354,13 @@ mod tests {
     fn a_bad_field_is_named_with_its_line_and_column() {
         let tmp = tempfile::tempdir().unwrap();
         type Edit = Box<dyn FnOnce(&mut serde_json::Value)>;
-        let cases: [(&str, Edit, &str); 4] = [
+        let cases: [(&str, Edit, &str); 5] = [
+            // An escaped line break in a key: serde quotes it, the error stays one line.
+            (
+                "unknown key with a control character",
+                Box::new(|v| v["body"]["wid\nth"] = serde_json::json!(8)),
+                "unknown field `wid\\nth`",
+            ),
             (
                 "wrong type",
                 Box::new(|v| v["body"]["width"] = serde_json::json!("eight")),

@@ -2,7 +2,7 @@
 //! model — are read back as a card (which the solver then accepts or refuses) or refused with
 //! one line naming the file, never a panic.
 //!
-//! Cases per run: `PROPTEST_CASES` when set, else 2 000. The long run:
+//! Cases per run: `PROPTEST_CASES` when set, else 10 000. The long run (10⁶ cases):
 //! `PROPTEST_CASES=1000000 cargo test --release -p unbolt-cards --test card_mutations`.
 #![allow(clippy::unwrap_used)]
 
@@ -38,6 +38,8 @@ fn mutation() -> impl Strategy<Value = Mutation> {
                 Just(b'}'),
                 Just(b']'),
                 Just(b'e'),
+                // Before a letter, an escape: a damaged key may decode to a control character.
+                Just(b'\\'),
                 any::<u8>()
             ]
         )
@@ -64,7 +66,7 @@ fn cases() -> u32 {
     std::env::var("PROPTEST_CASES")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(2_000)
+        .unwrap_or(10_000)
 }
 
 /// A published-looking card of the MAU whole-body scenario, as JSON bytes.
@@ -119,4 +121,79 @@ proptest! {
             prop_assert_eq!(msg.lines().count(), 1, "{}", msg);
         }
     }
+}
+
+/// Every JSON path of `value` that is an object, with its keys' path from the root.
+fn object_paths(value: &serde_json::Value, at: &mut Vec<String>, out: &mut Vec<Vec<String>>) {
+    match value {
+        serde_json::Value::Object(map) => {
+            out.push(at.clone());
+            for (key, child) in map {
+                at.push(key.clone());
+                object_paths(child, at, out);
+                at.pop();
+            }
+        }
+        serde_json::Value::Array(items) => {
+            for (i, child) in items.iter().enumerate() {
+                at.push(i.to_string());
+                object_paths(child, at, out);
+                at.pop();
+            }
+        }
+        _ => {}
+    }
+}
+
+fn object_at<'a>(
+    value: &'a mut serde_json::Value,
+    at: &[String],
+) -> &'a mut serde_json::Map<String, serde_json::Value> {
+    let mut node = value;
+    for key in at {
+        node = match node {
+            serde_json::Value::Array(items) => &mut items[key.parse::<usize>().unwrap()],
+            other => &mut other[key.as_str()],
+        };
+    }
+    node.as_object_mut().unwrap()
+}
+
+/// A key the card format does not have, added to any object of a card (the architecture, the
+/// output head and each of its entries, the robot, …), is refused with an error naming the
+/// key; only the free-form training config and metrics take any key. An obstacle's shape is
+/// an externally tagged enum (`{"box": {…}}`): a second key there is refused at its line and
+/// column, as serde reports it.
+#[test]
+fn an_unknown_key_anywhere_in_a_card_is_refused_naming_it() {
+    let path = Path::new("models/kinn-mau-wbc/v1/card.json");
+    let card: serde_json::Value = serde_json::from_slice(&valid_card()).unwrap();
+    let mut objects = Vec::new();
+    object_paths(&card, &mut Vec::new(), &mut objects);
+    let (mut accepted, mut unnamed) = (Vec::new(), Vec::new());
+    for at in &objects {
+        let mut edited = card.clone();
+        object_at(&mut edited, at).insert("zz_unknown".into(), serde_json::json!(1));
+        let bytes = serde_json::to_vec_pretty(&edited).unwrap();
+        match Card::<KinnCard>::parse(path, &bytes) {
+            Ok(_) => accepted.push(at.join(".")),
+            Err(e) => {
+                let msg = e.to_string();
+                assert!(
+                    msg.starts_with("models/kinn-mau-wbc/v1/card.json: ") && msg.contains(" line "),
+                    "{msg}"
+                );
+                assert_eq!(msg.lines().count(), 1, "{msg}");
+                if !msg.contains("unknown field `zz_unknown`") {
+                    unnamed.push(at.join("."));
+                }
+            }
+        }
+    }
+    assert!(objects.len() > 40, "{} objects", objects.len());
+    assert_eq!(accepted, ["header.config", "header.metrics"]);
+    assert!(
+        !unnamed.is_empty() && unnamed.iter().all(|p| p.ends_with(".shape")),
+        "{unnamed:?}"
+    );
 }

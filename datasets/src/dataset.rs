@@ -382,9 +382,34 @@ fn remove_leftovers(dir: &Path, manifest: &Manifest) -> Result<()> {
     for entry in fs::read_dir(dir).map_err(Error::io(dir))? {
         let entry = entry.map_err(Error::io(dir))?;
         let name = entry.file_name().to_string_lossy().into_owned();
-        let temporary = name.starts_with('.') && name.ends_with(".tmp");
-        if temporary || (is_data_file(&name) && !listed.contains(name.as_str())) {
+        if entry.file_type().is_ok_and(|t| t.is_dir()) {
+            remove_temporaries(&entry.path())?;
+            continue;
+        }
+        if is_temporary(&name) || (is_data_file(&name) && !listed.contains(name.as_str())) {
             let path = entry.path();
+            fs::remove_file(&path).map_err(Error::io(&path))?;
+            tracing::info!(file = %path.display(), "removed what an interrupted writer left");
+        }
+    }
+    Ok(())
+}
+
+/// A temporary file of `write_atomic`.
+fn is_temporary(name: &str) -> bool {
+    name.starts_with('.') && name.ends_with(".tmp")
+}
+
+/// Removes the temporary files a killed writer left in `dir` (a subdirectory of the dataset
+/// that writers fill under the dataset's lock, such as a pool's `provenance/`), recursively.
+/// (Found by the relabel crash test: a provenance file's temporary outlived the rerun.)
+fn remove_temporaries(dir: &Path) -> Result<()> {
+    for entry in fs::read_dir(dir).map_err(Error::io(dir))? {
+        let entry = entry.map_err(Error::io(dir))?;
+        let path = entry.path();
+        if entry.file_type().is_ok_and(|t| t.is_dir()) {
+            remove_temporaries(&path)?;
+        } else if is_temporary(&entry.file_name().to_string_lossy()) {
             fs::remove_file(&path).map_err(Error::io(&path))?;
             tracing::info!(file = %path.display(), "removed what an interrupted writer left");
         }
@@ -832,7 +857,21 @@ mod tests {
         ] {
             fs::write(dir.join(name), b"data").unwrap();
         }
+        // A subdirectory filled under the dataset's lock (a pool's provenance): its
+        // temporaries go, its files stay.
+        fs::create_dir_all(dir.join("provenance")).unwrap();
+        fs::write(dir.join("provenance/provenance-0001.parquet"), b"p").unwrap();
+        fs::write(
+            dir.join("provenance/.provenance-0002.parquet.41.2.tmp"),
+            b"p",
+        )
+        .unwrap();
         let writer = DatasetWriter::open_or_create(dir).unwrap();
+        let provenance: Vec<String> = fs::read_dir(dir.join("provenance"))
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(provenance, ["provenance-0001.parquet"]);
         let mut left: Vec<String> = fs::read_dir(dir)
             .unwrap()
             .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
@@ -845,7 +884,8 @@ mod tests {
                 "force-00001.parquet",
                 "force-final.parquet",
                 "manifest.json",
-                "notes.txt"
+                "notes.txt",
+                "provenance"
             ]
         );
         assert_eq!(

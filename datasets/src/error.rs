@@ -40,7 +40,7 @@ pub enum Error {
         source: arrow::error::ArrowError,
     },
     /// A JSON file (manifest, generator parameters) could not be parsed or written.
-    #[error("{}: json: {}", path.display(), printable(&source.to_string()))]
+    #[error("{}: json: {}", path.display(), unbolt_store::printable(&source.to_string()))]
     Json {
         /// The file.
         path: PathBuf,
@@ -152,17 +152,3 @@ impl Error {
 
 /// Result with the crate's [`Error`].
 pub type Result<T, E = Error> = std::result::Result<T, E>;
-
-/// `text` with its control characters escaped (`\n`, `\u{1b}`): a parser's message can quote a
-/// key or value of the damaged file, and an error stays one line.
-fn printable(text: &str) -> String {
-    text.chars()
-        .map(|c| {
-            if c.is_control() {
-                c.escape_default().to_string()
-            } else {
-                c.to_string()
-            }
-        })
-        .collect()
-}

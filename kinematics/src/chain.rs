@@ -7,6 +7,7 @@ use crate::pose::Pose;
 
 /// Closed interval of admissible joint values (radians, or metres for the MAU base).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct JointLimits {
     /// Lower bound.
     pub min: f64,
@@ -40,6 +41,7 @@ impl JointLimits {
 ///
 /// The link transform is `A(θ) = Rz(θ + theta_offset) · Tz(d) · Tx(a) · Rx(alpha)`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct DhJoint {
     /// Offset along the previous z axis, metres.
     pub d: f64,

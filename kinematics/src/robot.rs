@@ -590,6 +590,7 @@ impl Robot {
 
 /// A rigid transform in plain numbers.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TransformDescription {
     /// Translation, metres.
     pub translation_m: [f64; 3],
@@ -599,6 +600,7 @@ pub struct TransformDescription {
 
 /// The MAU base in plain numbers.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct BaseDescription {
     /// Footprint length × width, metres.
     pub footprint_m: [f64; 2],
@@ -616,6 +618,7 @@ pub struct BaseDescription {
 
 /// A robot's kinematics in plain numbers, as stored in model cards.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RobotDescription {
     /// Which robot.
     pub robot: RobotKind,

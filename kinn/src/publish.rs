@@ -66,6 +66,9 @@ pub fn train_and_publish(
             });
         }
     };
+    // The run: its config, the code and its directory (another directory trains and
+    // publishes anew, as the message for a finished run says).
+    let run_tag = RunDir::tag(&format!("{text}\n{}", run_dir.display()));
     let metrics = serde_json::json!({
         "validation": trained.summary.validation,
         "train_wall_s": trained.summary.train_wall_s,
@@ -73,14 +76,23 @@ pub fn train_and_publish(
         "final_loss": trained.summary.final_loss,
         "validation_targets": cfg.train.validation,
         "run_dir": run_dir.display().to_string(),
+        "run_tag": run_tag,
     });
     let card = model_card(cfg, &trained, metrics)?;
-    let weights = weights_to_safetensors(trained.model.spec(), &trained.weights, None)?;
-    let (model_dir, card) = card.publish(store, &weights)?;
+    // A run killed after publishing, before its summary, finds its model by the tag rather
+    // than publishing it again as the next version.
+    let (model_dir, model_version) = match published_by(store, &card.header.family, &run_tag)? {
+        Some(found) => found,
+        None => {
+            let weights = weights_to_safetensors(trained.model.spec(), &trained.weights, None)?;
+            let (dir, card) = card.publish(store, &weights)?;
+            (dir, card.header.version)
+        }
+    };
     let published = Published {
         summary: trained.summary.clone(),
         model_dir,
-        model_version: card.header.version,
+        model_version,
         reused: false,
     };
     run.finish(&serde_json::to_value(&published).map_err(|e| Error::Model {
@@ -88,4 +100,21 @@ pub fn train_and_publish(
         reason: e.to_string(),
     })?)?;
     Ok(published)
+}
+
+/// The version of `family` a run with `tag` already published (its card's `metrics.run_tag`),
+/// newest first.
+fn published_by(store: &ModelStore, family: &str, tag: &str) -> Result<Option<(PathBuf, String)>> {
+    for version in store.versions(family)?.iter().rev() {
+        let dir = store.version_dir(family, version);
+        // A card that does not read is not this run's: its own publication wrote a whole one.
+        let Ok(header) = unbolt_cards::read_header(&dir) else {
+            continue;
+        };
+        if header.metrics["run_tag"] == tag {
+            tracing::info!(model = %dir.display(), "this run already published it");
+            return Ok(Some((dir, version.clone())));
+        }
+    }
+    Ok(None)
 }

@@ -67,7 +67,9 @@ impl EpochRecord {
             |v: Option<f64>| v.map_or("inf".to_string(), |x| format!("{:.6}", x.to_degrees()));
         let v = &self.validation;
         format!(
-            "{},{},{:.3e},{:.6e},{:.6},{:.6},{:.6},{},{},{},{},{:.3}",
+            // The loss in full (shortest round-trip digits): a run resumed after its last
+            // epoch reports it from this row, as the uninterrupted run reports it.
+            "{},{},{:.3e},{:e},{:.6},{:.6},{:.6},{},{},{},{},{:.3}",
             self.epoch,
             self.step,
             self.lr,
@@ -355,44 +357,51 @@ pub fn train(
     let train_device = device.clone().autodiff();
     let t = &cfg.train;
 
-    let (mut mlp, mut optim, start_epoch, mut rows, wall_before) =
-        match run.latest_checkpoint(MODEL_EXT)? {
-            Some((epoch, model_path)) => {
-                let bytes = std::fs::read(&model_path).map_err(Error::io(&model_path))?;
-                let weights = weights_from_safetensors(&bytes, &spec, &model_path)?;
-                let mlp = Mlp::from_weights(&spec, &weights, 0, &train_device)?;
-                let optim_path = run.checkpoint_path(epoch, OPTIM_EXT);
-                let optim_bytes = std::fs::read(&optim_path).map_err(Error::io(&optim_path))?;
-                let optim = AdamConfig::new()
-                    .init()
-                    .from_bytes(Bytes::from_bytes_vec(optim_bytes))
-                    .map_err(|e| Error::Model {
-                        path: optim_path.clone(),
-                        reason: format!("optimizer state: {e:?}"),
-                    })?;
-                let mut rows = run.metrics_rows()?;
-                rows.truncate(epoch + 1);
-                let wall = rows
-                    .last()
-                    .and_then(|r| r.rsplit(',').next())
-                    .and_then(|v| v.parse::<f64>().ok())
-                    .unwrap_or(0.0);
-                tracing::info!("resuming {} after epoch {epoch}", run.path().display());
-                (mlp, optim, epoch + 1, rows, wall)
-            }
-            None => (
-                Mlp::init(
-                    &spec,
-                    seed::stream(cfg.seed, stream::INIT),
-                    0,
-                    &train_device,
-                ),
-                AdamConfig::new().init(),
+    // An epoch is complete once its metrics row and its model checkpoint are both written: a
+    // checkpoint without its row (left by code that wrote the row last) is redone.
+    let written_rows = run.metrics_rows()?.len();
+    let resume = run
+        .latest_checkpoint(MODEL_EXT)?
+        .and_then(|(epoch, _)| epoch.min(written_rows.checked_sub(1)?).into())
+        .map(|epoch| (epoch, run.checkpoint_path(epoch, MODEL_EXT)))
+        .filter(|(_, path)| path.exists());
+    let (mut mlp, mut optim, start_epoch, mut rows, wall_before) = match resume {
+        Some((epoch, model_path)) => {
+            let bytes = std::fs::read(&model_path).map_err(Error::io(&model_path))?;
+            let weights = weights_from_safetensors(&bytes, &spec, &model_path)?;
+            let mlp = Mlp::from_weights(&spec, &weights, 0, &train_device)?;
+            let optim_path = run.checkpoint_path(epoch, OPTIM_EXT);
+            let optim_bytes = std::fs::read(&optim_path).map_err(Error::io(&optim_path))?;
+            let optim = AdamConfig::new()
+                .init()
+                .from_bytes(Bytes::from_bytes_vec(optim_bytes))
+                .map_err(|e| Error::Model {
+                    path: optim_path.clone(),
+                    reason: format!("optimizer state: {e:?}"),
+                })?;
+            let mut rows = run.metrics_rows()?;
+            rows.truncate(epoch + 1);
+            let wall = rows
+                .last()
+                .and_then(|r| r.rsplit(',').next())
+                .and_then(|v| v.parse::<f64>().ok())
+                .unwrap_or(0.0);
+            tracing::info!("resuming {} after epoch {epoch}", run.path().display());
+            (mlp, optim, epoch + 1, rows, wall)
+        }
+        None => (
+            Mlp::init(
+                &spec,
+                seed::stream(cfg.seed, stream::INIT),
                 0,
-                Vec::new(),
-                0.0,
+                &train_device,
             ),
-        };
+            AdamConfig::new().init(),
+            0,
+            Vec::new(),
+            0.0,
+        ),
+    };
 
     let data = Data::new(cfg)?;
     let robot = cfg.robot();
@@ -435,18 +444,20 @@ pub fn train(
             validation,
             train_wall_s,
         };
-        // Optimizer state first: a model checkpoint marks a complete epoch.
+        // Optimizer state and the epoch's metrics row first: the model checkpoint marks a
+        // complete epoch. (Written after it, the row was lost to a kill between the two: the
+        // resumed run went on from the checkpoint and never wrote that epoch's row.)
         let optim_bytes = optim.into_bytes().map_err(|e| Error::Burn {
             context: "saving the optimizer state".into(),
             reason: format!("{e:?}"),
         })?;
         write_atomic(&run.checkpoint_path(epoch, OPTIM_EXT), &optim_bytes)?;
+        rows.push(record.csv_row());
+        run.write_metrics(METRICS_HEADER, &rows)?;
         write_atomic(
             &run.checkpoint_path(epoch, MODEL_EXT),
             &weights_to_safetensors(&spec, &weights, None)?,
         )?;
-        rows.push(record.csv_row());
-        run.write_metrics(METRICS_HEADER, &rows)?;
         tracing::info!(
             "{} epoch {}/{}: loss {:.3e}, validation {:.2} % at 5 mm/2°, {:.2} % at 1 mm/0.1°",
             cfg.scenario,
@@ -470,7 +481,19 @@ pub fn train(
     let model = inference_model(cfg, &spec, &head, &data.encoder, &weights, device)?;
     let (final_loss, validation, train_wall_s) = match last {
         Some(r) => (r.loss, r.validation, r.train_wall_s),
-        None => (f64::NAN, validate(&model, &data.validation)?, wall_before),
+        // Killed after the last checkpoint, before publishing: the last row's loss (a NaN
+        // here was written as `null` and the finished run no longer read back).
+        None => {
+            let loss = rows
+                .last()
+                .and_then(|r| r.split(',').nth(3))
+                .and_then(|v| v.parse::<f64>().ok())
+                .ok_or_else(|| Error::Model {
+                    path: run.path().join("metrics.csv"),
+                    reason: "the last epoch's row has no loss to resume from".into(),
+                })?;
+            (loss, validate(&model, &data.validation)?, wall_before)
+        }
     };
     let summary = TrainSummary {
         scenario: cfg.scenario.name().to_string(),

@@ -30,12 +30,17 @@ pub fn read_pose_rows(path: &Path) -> Result<Vec<PoseRow>> {
 }
 
 /// [`read_pose_rows`] on any reader (`path` names it in errors).
-fn pose_rows_from(path: &Path, input: impl std::io::Read) -> Result<Vec<PoseRow>> {
+fn pose_rows_from(path: &Path, mut input: impl std::io::Read) -> Result<Vec<PoseRow>> {
     const COLUMNS: [&str; 6] = ["x", "y", "z", "roll", "pitch", "yaw"];
+    let mut bytes = Vec::new();
+    input
+        .read_to_end(&mut bytes)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    let lines = Lines::of(&bytes);
     let mut reader = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .flexible(true)
-        .from_reader(input);
+        .from_reader(&bytes[..]);
     let headers = reader
         .headers()
         .with_context(|| format!("{}: cannot read the header", path.display()))?
@@ -64,12 +69,16 @@ fn pose_rows_from(path: &Path, input: impl std::io::Read) -> Result<Vec<PoseRow>
         let record = match record {
             Ok(r) => r,
             Err(e) => {
-                let line = e.position().map_or(fallback, |p| p.line());
+                let line = e
+                    .position()
+                    .map_or(fallback, |p| lines.record_line(p.byte()));
                 rows.push((line, Err(format!("malformed CSV: {e}"))));
                 continue;
             }
         };
-        let line = record.position().map_or(fallback, |p| p.line());
+        let line = record
+            .position()
+            .map_or(fallback, |p| lines.record_line(p.byte()));
         let parsed: Result<Vec<f64>, String> = index
             .iter()
             .zip(COLUMNS)
@@ -88,6 +97,46 @@ fn pose_rows_from(path: &Path, input: impl std::io::Read) -> Result<Vec<PoseRow>
         ));
     }
     Ok(rows)
+}
+
+/// The lines of a file, for naming the line a CSV record is on. Line breaks are `\n`,
+/// `\r\n` and a lone `\r`, as the CSV reader splits records; the reader's own line count sees
+/// `\n` only (a file with classic Mac line endings named line 1 for every row), and the start
+/// it records for a record is where the previous one ended, before any empty lines it skipped.
+struct Lines<'a> {
+    bytes: &'a [u8],
+    /// Byte offset where each line starts.
+    starts: Vec<u64>,
+}
+
+impl<'a> Lines<'a> {
+    fn of(bytes: &'a [u8]) -> Self {
+        let mut starts = vec![0];
+        for (i, &b) in bytes.iter().enumerate() {
+            let lone_cr = b == b'\r' && bytes.get(i + 1) != Some(&b'\n');
+            if b == b'\n' || lone_cr {
+                starts.push(i as u64 + 1);
+            }
+        }
+        Self { bytes, starts }
+    }
+
+    /// 1-based line of byte `offset`.
+    fn line_of(&self, offset: u64) -> u64 {
+        self.starts.partition_point(|&start| start <= offset) as u64
+    }
+
+    /// 1-based line of the record the reader says starts at byte `offset`: its first byte
+    /// that is not a line break (a record never starts with one; empty lines are skipped).
+    fn record_line(&self, offset: u64) -> u64 {
+        let skipped = self
+            .bytes
+            .iter()
+            .skip(offset as usize)
+            .take_while(|&&b| b == b'\r' || b == b'\n')
+            .count();
+        self.line_of(offset + skipped as u64)
+    }
 }
 
 #[cfg(test)]
@@ -120,6 +169,37 @@ mod tests {
         assert!(
             msg.contains("lacks column \"yaw\"") && msg.contains("ya\\nw"),
             "{msg}"
+        );
+    }
+
+    /// Classic Mac line endings (a lone `\r`), mixed ones and empty lines: each row is named by
+    /// its own line (the CSV reader's line count sees `\n` only and named line 1 for every row
+    /// of a `\r` file).
+    #[test]
+    fn rows_are_named_by_their_line_whatever_the_line_endings() {
+        for eol in ["\r", "\r\n", "\n"] {
+            let text = [
+                "x,y,z,roll,pitch,yaw",
+                "0.5,0.1,0.4,0,0,0",
+                "0.5,oops,0.4,0,0,0",
+                "",
+            ]
+            .join(eol);
+            let rows = pose_rows_from(Path::new("p.csv"), text.as_bytes()).unwrap();
+            let lines: Vec<u64> = rows.iter().map(|r| r.0).collect();
+            assert_eq!(lines, [2, 3], "{eol:?}");
+            assert!(rows[1].1.as_ref().unwrap_err().contains("column y"));
+        }
+        // Mixed endings and empty lines (which the reader skips: lines 3, 5 and 6).
+        let mixed = "x,y,z,roll,pitch,yaw\r0.5,0.1,0.4,0,0,0\n\r\n0.5,0.1,0.4,0,0,0\n\r\r\
+                     NaN,0,0,0,0,0\r";
+        let rows = pose_rows_from(Path::new("p.csv"), mixed.as_bytes()).unwrap();
+        let lines: Vec<u64> = rows.iter().map(|r| r.0).collect();
+        assert_eq!(lines, [2, 4, 7]);
+        let doc = Lines::of(b"a\rb\r\nc\nd");
+        assert_eq!(
+            [0, 1, 2, 3, 4, 5, 6, 7].map(|at| doc.line_of(at)),
+            [1, 1, 2, 2, 2, 3, 3, 4]
         );
     }
 

@@ -40,6 +40,41 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     sync_dir(dir)
 }
 
+/// Whether `name` is a temporary file of [`write_atomic`] (`.<name>.<pid>.<n>.tmp`).
+pub(crate) fn is_temporary(name: &str) -> bool {
+    name.starts_with('.') && name.ends_with(".tmp")
+}
+
+/// Removes the temporary files [`write_atomic`] left in `dir` and its subdirectories when its
+/// writer was killed between creating and renaming one. Call it only while holding the lock
+/// every writer of `dir` takes: then no live writer owns them. Returns how many it removed.
+pub(crate) fn remove_temporaries(dir: &Path) -> Result<usize> {
+    let mut removed = 0;
+    let entries = match fs::read_dir(dir) {
+        Ok(entries) => entries,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(0),
+        Err(e) => {
+            return Err(Error::Io {
+                path: dir.to_path_buf(),
+                source: e,
+            });
+        }
+    };
+    for entry in entries.flatten() {
+        let path = entry.path();
+        let Ok(kind) = entry.file_type() else {
+            continue;
+        };
+        if kind.is_dir() {
+            removed += remove_temporaries(&path)?;
+        } else if is_temporary(&entry.file_name().to_string_lossy()) {
+            fs::remove_file(&path).map_err(Error::io(&path))?;
+            removed += 1;
+        }
+    }
+    Ok(removed)
+}
+
 /// Flushes a directory's entries to disk (after a rename that commits data into it).
 pub fn sync_dir(dir: &Path) -> Result<()> {
     // Opening a directory for reading and syncing it is how POSIX persists its entries; other

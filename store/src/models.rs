@@ -6,9 +6,10 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::atomic::{sync_dir, write_atomic};
+use crate::atomic::{is_temporary, sync_dir, write_atomic};
 use crate::error::{Error, Result};
 use crate::lock::FileLock;
+use crate::position::printable;
 use crate::producer::Producer;
 use crate::time::utc_timestamp;
 
@@ -89,7 +90,7 @@ impl ModelStore {
     /// Starts a new version of `family`. Files go into [`NewModelVersion::dir`]; nothing is
     /// visible under the version's name until [`NewModelVersion::commit`]. The family stays
     /// locked until then, so concurrent publishers get distinct versions; staging directories
-    /// left by killed publishers are removed.
+    /// and temporary files left by killed publishers are removed.
     pub fn begin(&self, family: &str) -> Result<NewModelVersion> {
         let lock = self.lock(family, "publishing a model version")?;
         let family_dir = self.family_dir(family);
@@ -101,6 +102,10 @@ impl ModelStore {
             if name.starts_with('.') && name.ends_with(".staging") {
                 let stale = entry.path();
                 fs::remove_dir_all(&stale).map_err(Error::io(&stale))?;
+            } else if is_temporary(&name) {
+                // `current` or the promotion log half-written by a killed publisher.
+                let stale = entry.path();
+                fs::remove_file(&stale).map_err(Error::io(&stale))?;
             }
         }
         let next = self
@@ -226,7 +231,7 @@ impl ModelStore {
             .map(|(i, line)| {
                 serde_json::from_str(line).map_err(|e| Error::Corrupt {
                     path: path.clone(),
-                    reason: format!("line {}: {e}", i + 1),
+                    reason: format!("line {}: {}", i + 1, printable(&e.to_string())),
                 })
             })
             .collect()
@@ -342,9 +347,12 @@ mod tests {
         let stale = tmp.path().join("vision/.v1.999999.staging");
         fs::create_dir_all(&stale).unwrap();
         fs::write(stale.join("model.safetensors"), b"half").unwrap();
+        let half_current = tmp.path().join("vision/.current.999999.0.tmp");
+        fs::write(&half_current, b"v").unwrap();
         let v = store.begin("vision").unwrap();
         assert_eq!(v.version(), "v1");
         assert!(!stale.exists());
+        assert!(!half_current.exists());
         v.commit().unwrap();
         assert_eq!(store.versions("vision").unwrap(), ["v1"]);
     }
@@ -400,6 +408,23 @@ mod tests {
         let err = store.promotion_log("kinn").unwrap_err().to_string();
         assert!(
             err.contains("promotions.jsonl") && err.contains("line 2"),
+            "{err}"
+        );
+        // The first line with a key damaged into an escaped line break and a bell: serde
+        // quotes the key, and the error still takes one line.
+        let first = fs::read_to_string(&path)
+            .unwrap()
+            .lines()
+            .next()
+            .unwrap()
+            .to_string();
+        let damaged = first.replacen("\"decision\"", "\"deci\\nsion\\u0007\"", 1);
+        assert_ne!(damaged, first);
+        fs::write(&path, format!("{damaged}\n")).unwrap();
+        let err = store.promotion_log("kinn").unwrap_err().to_string();
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(
+            err.contains("line 1") && err.contains("unknown field `deci\\nsion\\u{7}`"),
             "{err}"
         );
     }

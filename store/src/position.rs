@@ -34,6 +34,20 @@ pub fn describe_at(text: &str, span: Option<Range<usize>>, message: &str) -> Str
     }
 }
 
+/// `text` with its control characters escaped (`\n`, `\u{7}`): a parser's message that quotes
+/// a damaged key or value (serde's "unknown field `…`") stays on one line.
+pub fn printable(text: &str) -> String {
+    text.chars()
+        .map(|c| {
+            if c.is_control() {
+                c.escape_default().to_string()
+            } else {
+                c.to_string()
+            }
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -4,9 +4,10 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use crate::atomic::write_atomic;
+use crate::atomic::{remove_temporaries, write_atomic};
 use crate::error::{Error, Result};
 use crate::lock::FileLock;
+use crate::position::printable;
 use crate::producer::Producer;
 
 /// A training run directory: the resolved config and the producer (written before the first
@@ -44,6 +45,8 @@ impl RunDir {
         let path = path.into();
         fs::create_dir_all(&path).map_err(Error::io(&path))?;
         let lock = FileLock::try_acquire(path.join(LOCK_FILE), "training run")?;
+        // Temporaries of a killed run (a checkpoint half-written); the lock says it is dead.
+        remove_temporaries(&path)?;
         let run = RunDir {
             path,
             _lock: Arc::new(lock),
@@ -112,7 +115,7 @@ impl RunDir {
                 .map(Some)
                 .map_err(|e| Error::Corrupt {
                     path,
-                    reason: e.to_string(),
+                    reason: printable(&e.to_string()),
                 }),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
             Err(e) => Err(Error::Io { path, source: e }),
@@ -190,7 +193,7 @@ impl RunDir {
         let text = fs::read_to_string(&path).map_err(Error::io(&path))?;
         serde_json::from_str(&text).map_err(|e| Error::Corrupt {
             path,
-            reason: e.to_string(),
+            reason: printable(&e.to_string()),
         })
     }
 
@@ -245,6 +248,23 @@ mod tests {
         ));
     }
 
+    /// Found by the crash tests: a run killed while writing a checkpoint left its temporary
+    /// file, and the finished run kept it.
+    #[test]
+    fn temporaries_of_a_killed_run_are_removed_when_it_is_opened_again() {
+        let tmp = tempfile::tempdir().unwrap();
+        let path = tmp.path().join("run");
+        let (run, _) = RunDir::open(&path, "seed = 1\n").unwrap();
+        let half = path.join("checkpoints/.epoch-0000.optim.bpk.999999.3.tmp");
+        fs::write(&half, b"half").unwrap();
+        fs::write(path.join("checkpoints/epoch-0000.model.bpk"), b"whole").unwrap();
+        drop(run);
+        let (_run, state) = RunDir::open(&path, "seed = 1\n").unwrap();
+        assert_eq!(state, RunState::Resumable);
+        assert!(!half.exists());
+        assert!(path.join("checkpoints/epoch-0000.model.bpk").exists());
+    }
+
     #[test]
     fn runs_of_other_code_are_neither_resumed_nor_reused() {
         let tmp = tempfile::tempdir().unwrap();
@@ -266,5 +286,17 @@ mod tests {
             }
             other => panic!("expected ProducerMismatch, got {other:?}"),
         }
+        // A damaged key (an escaped line break) is quoted by serde on one line.
+        let text =
+            serde_json::to_string(&other)
+                .unwrap()
+                .replacen("\"commit\"", "\"com\\nmit\"", 1);
+        fs::write(path.join(PRODUCER_FILE), text).unwrap();
+        let err = RunDir::open(&path, "seed = 1\n").unwrap_err().to_string();
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(
+            err.contains("producer.json") && err.contains("com\\nmit"),
+            "{err}"
+        );
     }
 }

@@ -1204,3 +1204,80 @@ fn corrupt_kinn_models_and_pose_csvs_are_refused_by_kinn_solve() {
         refused_unchanged(&args, &[&bad, &output, &models], case, &names);
     }
 }
+
+/// CRC-32 (IEEE), as MCAP's CRC fields use it.
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut crc = !0u32;
+    for &b in bytes {
+        crc ^= u32::from(b);
+        for _ in 0..8 {
+            crc = if crc & 1 == 1 {
+                (crc >> 1) ^ 0xedb8_8320
+            } else {
+                crc >> 1
+            };
+        }
+    }
+    !crc
+}
+
+/// An episode log whose summary section is dropped from the footer, and one whose schemas
+/// claim another encoding (the summary's CRC made to match, so the damage gets past the CRC
+/// checks to the schema check): `relabel` refuses each naming the file and what is wrong, and
+/// the pool is not created.
+#[test]
+fn episode_logs_without_a_summary_or_with_a_foreign_schema_encoding_are_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    ok(&unbolt(&[
+        "run",
+        "--episodes",
+        "1",
+        "--seed",
+        "3",
+        "--out",
+        path(&run),
+    ]));
+    let bytes = fs::read(run.join("episode-0000.mcap")).unwrap();
+    // The footer record: opcode, length, summary start, summary offset start, summary CRC;
+    // then the 8-byte magic.
+    let footer = bytes.len() - 8 - (1 + 8 + 20);
+    assert_eq!(bytes[footer], 0x02, "the footer opcode");
+    let field = |at: usize| u64::from_le_bytes(bytes[at..at + 8].try_into().unwrap()) as usize;
+    let summary_start = field(footer + 9);
+    assert!(summary_start > 0 && summary_start < footer);
+
+    let mut no_summary = bytes.clone();
+    no_summary[footer + 9..footer + 29].fill(0);
+
+    let mut foreign = bytes.clone();
+    let needle = b"jsonschema";
+    let mut replaced = 0;
+    let mut at = summary_start;
+    while let Some(i) = foreign[at..footer]
+        .windows(needle.len())
+        .position(|w| w == needle)
+    {
+        foreign[at + i + needle.len() - 1] = b'b';
+        at += i + needle.len();
+        replaced += 1;
+    }
+    assert!(replaced > 0, "no schema record in the summary");
+    let crc = crc32(&foreign[summary_start..footer + 25]);
+    foreign[footer + 25..footer + 29].copy_from_slice(&crc.to_le_bytes());
+
+    for (case, damaged, needles) in [
+        ("no summary", no_summary, vec!["summary"]),
+        ("foreign schema encoding", foreign, vec!["jsonschemb"]),
+    ] {
+        let logs = tmp.path().join(case.replace(' ', "-"));
+        fs::create_dir_all(&logs).unwrap();
+        fs::write(logs.join("episode-0000.mcap"), &damaged).unwrap();
+        let pool = tmp.path().join("pool");
+        let out = unbolt(&["relabel", "--logs", path(&logs), "--pool", path(&pool)]);
+        let mut names = vec!["episode-0000.mcap"];
+        names.extend(needles);
+        refused(&out, case, &names);
+        assert!(!pool.join("manifest.json").exists(), "{case}");
+    }
+}

@@ -4,7 +4,10 @@
 mod bench;
 mod common;
 mod corrupt;
+mod crash;
 mod demo;
+mod determinism;
+mod faults;
 mod r#gen;
 mod kinematics;
 mod kinn;

@@ -11,6 +11,7 @@ use crate::kinn::scene::{PackScene, Scenario};
 
 /// The network architecture as the card states it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ArchitectureCard {
     /// Always `"mlp"`.
     pub kind: String,
@@ -45,6 +46,7 @@ pub struct InputCard {
 
 /// How raw outputs become a configuration, as the card states it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct OutputCard {
     /// Head entries (configuration entry, kind, columns).
     #[serde(flatten)]

@@ -218,7 +218,7 @@ impl Encoder {
 
 /// How one configuration entry is read from the raw network outputs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum HeadKind {
     /// Two outputs (a, b): the angle is atan2(b, a), in (−π, π]; cos and sin are (a, b) / |(a, b)|.
     SinCos,
@@ -237,7 +237,11 @@ pub enum HeadKind {
 }
 
 /// One configuration entry of the output head.
+///
+/// Read through a map so that a key neither the entry nor its kind has is refused by name
+/// (serde's `deny_unknown_fields` does not see through the flattened kind).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "serde_json::Map<String, serde_json::Value>")]
 pub struct HeadEntry {
     /// Configuration entry (`q1`, `x_c`, …).
     pub name: String,
@@ -248,6 +252,45 @@ pub struct HeadEntry {
     pub columns: Vec<usize>,
     /// Joint limits of the entry (what the penalty of a linear head enforces).
     pub limits: [f64; 2],
+}
+
+impl TryFrom<serde_json::Map<String, serde_json::Value>> for HeadEntry {
+    type Error = serde_json::Error;
+
+    fn try_from(
+        mut entry: serde_json::Map<String, serde_json::Value>,
+    ) -> Result<Self, serde_json::Error> {
+        /// The keys of the entry itself; the rest belong to its kind.
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Fields {
+            name: String,
+            columns: Vec<usize>,
+            limits: [f64; 2],
+        }
+        let own: serde_json::Map<String, serde_json::Value> = ["name", "columns", "limits"]
+            .into_iter()
+            .filter_map(|key| entry.remove(key).map(|v| (key.to_string(), v)))
+            .collect();
+        let fields: Fields = serde_json::from_value(serde_json::Value::Object(own))?;
+        let kind: HeadKind = serde_json::from_value(serde_json::Value::Object(entry.clone()))?;
+        // An internally tagged unit variant (`sin_cos`) ignores extra keys: any key its
+        // written form lacks is unknown.
+        let written = serde_json::to_value(&kind)?;
+        if let Some(key) = entry.keys().find(|k| written.get(k.as_str()).is_none()) {
+            return Err(serde::de::Error::custom(format!(
+                "unknown field `{}` in output head entry `{}`",
+                key.escape_debug(),
+                fields.name.escape_debug()
+            )));
+        }
+        Ok(HeadEntry {
+            name: fields.name,
+            kind,
+            columns: fields.columns,
+            limits: fields.limits,
+        })
+    }
 }
 
 /// How the arm's joint angles are produced.
@@ -262,6 +305,7 @@ pub enum AngleHead {
 
 /// The output head: how raw outputs map to the scenario's configuration entries.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Head {
     /// Entries in configuration order.
     pub entries: Vec<HeadEntry>,

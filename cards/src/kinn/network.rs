@@ -40,6 +40,7 @@ impl Activation {
 
 /// Layer sizes and nonlinearity of the encoder MLP.
 #[derive(Debug, Clone, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct MlpSpec {
     /// Input width.
     pub inputs: usize,
