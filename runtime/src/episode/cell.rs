@@ -73,9 +73,19 @@ pub enum Readings {
     PaperPrecision,
 }
 
-/// Per-component σ of the paper-precision readings: (lateral m, tilt rad).
-const PAPER_VISION_SIGMA: (f64, f64) = (1.19e-3 / 1.732_050_8, 1.13 * 0.017_453_29 / 1.414_213_6);
-const PAPER_FORCE_SIGMA: (f64, f64) = (0.433e-3 / 1.414_213_6, 0.268 * 0.017_453_29 / 1.414_213_6);
+/// √3: the vision RMSE is over x, y and z.
+const SQRT_3: f64 = 1.732_050_807_568_877_2;
+/// Per-component σ of the paper-precision readings, (lateral m, tilt rad): each RMSE spread
+/// evenly over its components.
+const PAPER_VISION_SIGMA: (f64, f64) = (
+    1.19e-3 / SQRT_3,
+    1.13 * DEG_TO_RAD * std::f64::consts::FRAC_1_SQRT_2,
+);
+const PAPER_FORCE_SIGMA: (f64, f64) = (
+    0.433e-3 * std::f64::consts::FRAC_1_SQRT_2,
+    0.268 * DEG_TO_RAD * std::f64::consts::FRAC_1_SQRT_2,
+);
+const DEG_TO_RAD: f64 = std::f64::consts::PI / 180.0;
 
 /// Settings of the perceiving cell.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
