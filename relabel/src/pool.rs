@@ -12,7 +12,8 @@
 //!
 //! One relabel commits its rows with one manifest revision (the dataset's own atomic commit);
 //! the provenance file is written before it, `pool.json` after it. An episode is consumed when
-//! `pool.json` lists it or a committed dataset file names it in its `source_runs` (its SHA-256),
+//! `pool.json` lists it or a committed dataset file names it in its `source_runs` (its SHA-256;
+//! a relabel killed between the commit and `pool.json` has the entry made again by the next),
 //! so a relabel killed at any point leaves a valid pool and the rerun adds exactly the rows
 //! still missing: an orphaned provenance file is rewritten under the same revision, and an
 //! episode without rows whose entry in `pool.json` was lost is read again, adding nothing.
@@ -175,13 +176,13 @@ pub fn relabel(
     let mut writer = DatasetWriter::open_or_create(pool)?;
     let mut record = PoolRecord::read(pool)?;
     let mut consumed: BTreeSet<String> = record.episodes.keys().cloned().collect();
-    consumed.extend(
-        writer
-            .manifest()
-            .files
-            .iter()
-            .flat_map(|f| f.source_runs.iter().cloned()),
-    );
+    let committed: BTreeSet<String> = writer
+        .manifest()
+        .files
+        .iter()
+        .flat_map(|f| f.source_runs.iter().cloned())
+        .collect();
+    consumed.extend(committed.iter().cloned());
     let mut summary = RelabelSummary {
         pool: pool.to_path_buf(),
         logs: files.len(),
@@ -199,6 +200,7 @@ pub fn relabel(
     let mut force: Vec<(ForceSample, String)> = Vec::new();
     let mut provenance: Vec<Provenance> = Vec::new();
     let mut new_episodes = Vec::new();
+    let mut restored = false;
     for (i, path) in files.iter().enumerate() {
         let bytes = std::fs::read(path).map_err(|e| Error::Log {
             path: path.clone(),
@@ -206,6 +208,15 @@ pub fn relabel(
         })?;
         let sha = sha256_hex(&bytes);
         if !consumed.insert(sha.clone()) {
+            if committed.contains(&sha) && !record.episodes.contains_key(&sha) {
+                // Its rows were committed by a relabel killed before it wrote `pool.json`:
+                // the entry is made again from the same extraction (the rows are not).
+                let extracted = extract(path, &sha, &read_episode(path)?, config)?;
+                record
+                    .episodes
+                    .insert(sha.clone(), consumed_entry(path, &sha, extracted.counts));
+                restored = true;
+            }
             summary.already_consumed += 1;
             progress(i + 1, files.len());
             continue;
@@ -224,19 +235,7 @@ pub fn relabel(
                 Row::Force(s, _) => force.push((*s, sha.clone())),
             }
         }
-        new_episodes.push(ConsumedEpisode {
-            sha256: sha,
-            run: path
-                .parent()
-                .and_then(|d| d.file_name())
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default(),
-            file: path
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default(),
-            rows: extracted.counts,
-        });
+        new_episodes.push(consumed_entry(path, &sha, extracted.counts));
         progress(i + 1, files.len());
     }
     summary.vision_rows = vision.len();
@@ -252,7 +251,7 @@ pub fn relabel(
         writer.commit()?;
         summary.revision = Some(writer.manifest().revision);
     }
-    if !new_episodes.is_empty() {
+    if !new_episodes.is_empty() || restored {
         for e in new_episodes {
             record.episodes.insert(e.sha256.clone(), e);
         }
@@ -266,6 +265,20 @@ pub fn relabel(
     drop(writer);
     summary.wall_s = started.elapsed().as_secs_f64();
     Ok(summary)
+}
+
+/// `pool.json`'s entry of the episode logged at `path`.
+fn consumed_entry(path: &Path, sha: &str, rows: BTreeMap<String, u64>) -> ConsumedEpisode {
+    let name = |p: Option<&std::ffi::OsStr>| {
+        p.map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default()
+    };
+    ConsumedEpisode {
+        sha256: sha.to_string(),
+        run: name(path.parent().and_then(|d| d.file_name())),
+        file: name(path.file_name()),
+        rows,
+    }
 }
 
 /// Writes rows as dataset files of at most [`ROWS_PER_FILE`], each naming the episodes its

@@ -168,14 +168,15 @@ fn settings_out_of_range_are_refused_before_anything_is_written() {
 
 /// Seeded byte mutations of a real log: flips, truncations, insertions and overwritten
 /// spans. The reader must return (a record or an error naming the file), never panic.
-/// `UNBOLT_FUZZ_CASES` sets the number of cases (CI: 2 000; a long run: 1 000 000).
+/// `UNBOLT_FUZZ_CASES` sets the number of cases (default and CI: 10 000; a long run:
+/// 1 000 000).
 #[test]
 fn the_reader_survives_mutated_logs() {
     use rand::{RngExt, SeedableRng};
     let cases: usize = std::env::var("UNBOLT_FUZZ_CASES")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(2_000);
+        .unwrap_or(10_000);
     let dir = tempfile::tempdir().unwrap();
     run_contingency(&settings(1, 6), dir.path(), &mut |_, _| {}).unwrap();
     let original = std::fs::read(dir.path().join("episode-0000.mcap")).unwrap();

@@ -574,7 +574,6 @@ fn gen_append_killed_at_seeded_points_and_completed_writes_what_an_uninterrupted
 /// writes does not list those episodes (nor their rows per rule), so it differs from the
 /// uninterrupted run's. Ignored until `relabel/` rebuilds the lost entries.
 #[test]
-#[ignore = "open defect in relabel/: pool.json entries lost to a kill after the manifest commit"]
 fn relabel_killed_before_pool_json_lists_what_an_uninterrupted_run_lists() {
     let tmp = tempfile::tempdir().unwrap();
     let logs = tmp.path().join("runs/a");

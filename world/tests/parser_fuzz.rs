@@ -1,7 +1,7 @@
 //! Seeded mutation fuzzing of the PDDL readers: the shipped domain and a generated problem,
 //! damaged by character flips, deletions, duplicated spans and inserted tokens. Every case
 //! must parse or give an error naming the file, never panic. `UNBOLT_FUZZ_CASES` sets the cases
-//! per reader (CI: 3 000; a long run: 1 000 000).
+//! per reader (default and CI: 10 000; a long run: 1 000 000).
 
 #![allow(clippy::unwrap_used)]
 
@@ -13,7 +13,7 @@ fn cases() -> usize {
     std::env::var("UNBOLT_FUZZ_CASES")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(3_000)
+        .unwrap_or(10_000)
 }
 
 /// Tokens a damaged PDDL file plausibly contains.
