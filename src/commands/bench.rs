@@ -45,10 +45,8 @@ pub fn run(cmd: &BenchCommand) -> Result<ExitCode> {
 /// Arguments of `unbolt bench runtime`.
 #[derive(Debug, Args)]
 pub struct BenchRuntimeArgs {
-    /// Model store with the current `vision` and `force` models (and the KINN models named by
-    /// --sau-kinn / --mau-kinn).
-    #[arg(long, default_value = "models")]
-    models: PathBuf,
+    #[command(flatten)]
+    cell: crate::commands::run::CellModels,
     /// Episodes timed (seeds 0..N of --seed's stream).
     #[arg(long, default_value_t = 5)]
     episodes: usize,
@@ -58,14 +56,7 @@ pub struct BenchRuntimeArgs {
     /// Seed of the packs.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// The SAU's KINN model in --models (`family` or `family/version`); default: the exact
-    /// solver.
-    #[arg(long)]
-    sau_kinn: Option<String>,
-    /// The MAU's KINN model.
-    #[arg(long)]
-    mau_kinn: Option<String>,
-    /// Readings: `networks` or `paper-precision`.
+    /// Readings: `networks`, `constant` (the baseline) or `paper-precision` (the ablation).
     #[arg(long, default_value = "networks")]
     readings: String,
     /// Passes writing every log again.
@@ -81,14 +72,11 @@ pub struct BenchRuntimeArgs {
 
 /// `unbolt bench runtime`.
 fn bench_runtime(args: &BenchRuntimeArgs) -> Result<ExitCode> {
-    use unbolt_runtime::episode::{
-        Family, LineRun, Readings, encode_episode, read_episode, run_line,
-    };
-    let readings = match args.readings.as_str() {
-        "networks" => Readings::Networks,
-        "paper-precision" => Readings::PaperPrecision,
-        other => anyhow::bail!("--readings: `{other}` is not networks or paper-precision"),
-    };
+    use unbolt_runtime::episode::{Family, Readings, encode_episode, read_episode};
+    let readings: Readings = args
+        .readings
+        .parse()
+        .map_err(|e| anyhow::anyhow!("--readings: {e}"))?;
     anyhow::ensure!(args.episodes >= 1, "--episodes: at least 1");
     anyhow::ensure!(args.write_repeats >= 1, "--write-repeats: at least 1");
     let scratch = match &args.work {
@@ -97,25 +85,12 @@ fn bench_runtime(args: &BenchRuntimeArgs) -> Result<ExitCode> {
     };
     // Every episode is run, never reused from an earlier run.
     let _ = std::fs::remove_dir_all(&scratch);
-    let mut base = LineRun {
-        episodes: args.episodes,
-        seed: args.seed,
-        models: args.models.clone(),
-        ..LineRun::default()
-    };
-    base.reach.sau_kinn = args.sau_kinn.clone();
-    base.reach.mau_kinn = args.mau_kinn.clone();
-    let mut settings = Family::Rusted.settings(&base);
+    let mut settings = Family::Rusted.settings(&args.cell.line_run(args.episodes, args.seed));
     settings.screws = (args.screws, args.screws);
     settings.monitor.max_replans = unbolt_runtime::episode::REPLANS_PER_SCREW * args.screws;
     settings.cell.readings = readings;
     let episodes_dir = scratch.join("episodes");
-    let progress = bar(args.episodes as u64, "episodes");
-    let summary = run_line(&settings, &episodes_dir, &mut |d, _| {
-        progress.set_position(d as u64)
-    })
-    .with_context(|| format!("running episodes into {}", episodes_dir.display()))?;
-    progress.finish_and_clear();
+    let summary = crate::commands::run::run_line_with_bar(&settings, &episodes_dir, "episodes")?;
     let records = summary
         .episodes
         .iter()
@@ -131,9 +106,8 @@ fn bench_runtime(args: &BenchRuntimeArgs) -> Result<ExitCode> {
         // Encoding alone (in memory), then the same with the durable write of each file
         // (temporary file, fsync, rename, directory fsync).
         let start = std::time::Instant::now();
-        let mut encoded = Vec::with_capacity(records.len());
         for (i, r) in records.iter().enumerate() {
-            encoded.push(encode_episode(r, &rewrite_dir.join(format!("{i}.mcap")))?);
+            encode_episode(r, &rewrite_dir.join(format!("{i}.mcap")))?;
         }
         encode_s.push(start.elapsed().as_secs_f64());
         let start = std::time::Instant::now();
@@ -145,7 +119,6 @@ fn bench_runtime(args: &BenchRuntimeArgs) -> Result<ExitCode> {
             log_bytes += bytes.len() as u64;
         }
         write_s.push(start.elapsed().as_secs_f64());
-        drop(encoded);
     }
     if args.work.is_none() {
         let _ = std::fs::remove_dir_all(&scratch);
@@ -157,7 +130,7 @@ fn bench_runtime(args: &BenchRuntimeArgs) -> Result<ExitCode> {
         profile: build_profile().to_string(),
         cpu: cpu_model(),
         screws: args.screws,
-        readings: args.readings.replace('-', "_"),
+        readings: readings.name().to_string(),
         episode_s: e.iter().map(|e| e.wall_s).collect(),
         primitives: e.iter().map(|e| e.primitives).collect(),
         frames: perception.iter().map(|c| c.frames).sum(),

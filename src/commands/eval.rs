@@ -289,7 +289,7 @@ pub struct EvalFusionArgs {
 
 /// `unbolt eval fusion`.
 fn eval_fusion(args: &EvalFusionArgs) -> Result<ExitCode> {
-    use unbolt_runtime::episode::{Fusion, LineRun, run_line};
+    use unbolt_runtime::episode::{Fusion, LineRun};
     let distribution: unbolt_datasets::Distribution = args
         .distribution
         .parse()
@@ -310,12 +310,7 @@ fn eval_fusion(args: &EvalFusionArgs) -> Result<ExitCode> {
         settings.cell.fusion = fusion;
         settings.cell.distribution = distribution;
         let out = args.work.join(mode);
-        let bar = crate::progress::bar(args.episodes as u64, mode);
-        let summary = run_line(&settings, &out, &mut |done, _| {
-            bar.set_position(done as u64)
-        })
-        .with_context(|| format!("running the {mode} row into {}", out.display()))?;
-        bar.finish_and_clear();
+        let summary = crate::commands::run::run_line_with_bar(&settings, &out, mode)?;
         let counts: Vec<_> = summary
             .episodes
             .iter()
@@ -367,25 +362,17 @@ fn eval_fusion(args: &EvalFusionArgs) -> Result<ExitCode> {
 /// Arguments of `unbolt eval deployment`.
 #[derive(Debug, Args)]
 pub struct EvalDeploymentArgs {
-    /// Model store with the current `vision` and `force` models (and the KINN models named by
-    /// --sau-kinn / --mau-kinn).
-    #[arg(long, default_value = "models")]
-    models: PathBuf,
+    #[command(flatten)]
+    cell: crate::commands::run::CellModels,
     /// Episodes per family and readings.
     #[arg(long, default_value_t = 20)]
     episodes: usize,
     /// Seed of every pack, scene, trace and disturbance (the same for every row of a family).
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// The SAU's KINN model in --models (`family` or `family/version`); default: the exact
-    /// solver.
-    #[arg(long)]
-    sau_kinn: Option<String>,
-    /// The MAU's KINN model (`kinn-mau-dc` or `kinn-mau-wbc`, or `family/version`).
-    #[arg(long)]
-    mau_kinn: Option<String>,
-    /// Readings: `networks`, `paper-precision` (the ablation) or `both`.
-    #[arg(long, default_value = "both")]
+    /// Readings, comma-separated: `networks`, `constant` (the trivial baseline: every pose
+    /// reading zero), `paper-precision` (the ablation); `all` for the three.
+    #[arg(long, default_value = "all")]
     readings: String,
     /// Only these families (comma-separated; default all five).
     #[arg(long)]
@@ -400,17 +387,17 @@ pub struct EvalDeploymentArgs {
 
 /// `unbolt eval deployment`.
 fn eval_deployment(args: &EvalDeploymentArgs) -> Result<ExitCode> {
-    use unbolt_runtime::episode::{Family, LineRun, Readings, run_line};
-    let readings: Vec<(&str, Readings)> = match args.readings.as_str() {
-        "networks" => vec![("networks", Readings::Networks)],
-        "paper-precision" => vec![("paper_precision", Readings::PaperPrecision)],
-        "both" => vec![
-            ("networks", Readings::Networks),
-            ("paper_precision", Readings::PaperPrecision),
-        ],
-        other => {
-            anyhow::bail!("--readings: `{other}` is not one of networks, paper-precision, both")
-        }
+    use unbolt_runtime::episode::{Family, Readings};
+    let readings: Vec<Readings> = match args.readings.as_str() {
+        "all" => Readings::ALL.to_vec(),
+        list => list
+            .split(',')
+            .map(|r| {
+                r.trim()
+                    .parse()
+                    .map_err(|e| anyhow::anyhow!("--readings: {e}"))
+            })
+            .collect::<Result<_>>()?,
     };
     let families: Vec<Family> = match &args.families {
         None => Family::ALL.to_vec(),
@@ -425,25 +412,18 @@ fn eval_deployment(args: &EvalDeploymentArgs) -> Result<ExitCode> {
     };
     let mut rows = Vec::new();
     let mut runs = Vec::new();
-    for (name, kind) in &readings {
+    let base = args.cell.line_run(args.episodes, args.seed);
+    for kind in &readings {
+        let name = kind.name();
         for family in &families {
-            let mut base = LineRun {
-                episodes: args.episodes,
-                seed: args.seed,
-                models: args.models.clone(),
-                ..LineRun::default()
-            };
-            base.reach.sau_kinn = args.sau_kinn.clone();
-            base.reach.mau_kinn = args.mau_kinn.clone();
             let mut settings = family.settings(&base);
             settings.cell.readings = *kind;
             let out = args.work.join(name).join(family.name());
-            let bar = crate::progress::bar(args.episodes as u64, &format!("{name} {family}"));
-            let summary = run_line(&settings, &out, &mut |done, _| {
-                bar.set_position(done as u64)
-            })
-            .with_context(|| format!("running {family} ({name}) into {}", out.display()))?;
-            bar.finish_and_clear();
+            let summary = crate::commands::run::run_line_with_bar(
+                &settings,
+                &out,
+                &format!("{family} ({name})"),
+            )?;
             let e = &summary.episodes;
             let perception: Vec<_> = e.iter().filter_map(|e| e.perception).collect();
             let reach: Vec<_> = e.iter().filter_map(|e| e.reach).collect();
@@ -491,35 +471,33 @@ fn eval_deployment(args: &EvalDeploymentArgs) -> Result<ExitCode> {
         .map(|f| format!("**{}**: {}", f.name(), f.describe()))
         .collect();
     let how = format!(
-        "Measured by `unbolt eval deployment --models {} --episodes {} --seed {}{}{}`: {} \
+        "Measured by `unbolt eval deployment {} --episodes {} --seed {}`: {} \
          episodes per family and readings in the perceiving cell on `line` scenes (`unbolt run \
-         --scenario <family>`), the same packs, scenes and disturbances in both readings' rows; \
+         --scenario <family>`), the same packs, scenes and disturbances in every readings' row; \
          the vision model {} and the force model {}; the SAU solved by {} and the MAU by {} \
          (every configuration verified before it is sent). Disturbances on at {} per event \
          (illumination and reflections per frame, an obstacle per engagement, a slip per \
          insertion, a dropout per aim). A head is captured when the sleeve's offset is within \
          1.5 mm and 2°; an episode may replan {} times per screw of its family's largest pack. \
+         `constant` is the trivial baseline beside the networks: every pose reading is zero \
+         (the tool stays where the coarse pose left it, the head always found). \
          `paper_precision` is an ablation, not the system: the pose readings are the \
          simulator's truth plus noise at the precision the paper reports for its networks \
          (Tables C.5 and C.6), so its rows show what the world model, the checks and the \
          recovery do when perception is as precise as the paper's. The paper measured real \
          packs on the line; these are simulated.\n\nFamilies: {}.",
-        args.models.display(),
+        args.cell.flags(),
         args.episodes,
         args.seed,
-        args.sau_kinn
-            .as_ref()
-            .map_or(String::new(), |k| format!(" --sau-kinn {k}")),
-        args.mau_kinn
-            .as_ref()
-            .map_or(String::new(), |k| format!(" --mau-kinn {k}")),
         args.episodes,
         models["vision"]["version"].as_str().unwrap_or("?"),
         models["force"]["version"].as_str().unwrap_or("?"),
-        args.sau_kinn
+        args.cell
+            .sau_kinn
             .as_deref()
             .unwrap_or("the exact closed-form solver"),
-        args.mau_kinn
+        args.cell
+            .mau_kinn
             .as_deref()
             .unwrap_or("the exact solver (base search beside the pack)"),
         unbolt_runtime::episode::DEPLOYMENT_DISTURBANCE_RATE,

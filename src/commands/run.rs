@@ -1,6 +1,6 @@
 //! `unbolt run`: disassembly episodes in a simulated cell, each logged to MCAP.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
@@ -89,6 +89,63 @@ pub struct RunArgs {
     out: Option<PathBuf>,
 }
 
+/// The models a perceiving cell runs (the deployment report's and the runtime benchmark's).
+#[derive(Debug, Args)]
+pub struct CellModels {
+    /// Model store with the current `vision` and `force` models (and the KINN models named by
+    /// --sau-kinn / --mau-kinn).
+    #[arg(long, default_value = "models")]
+    pub models: PathBuf,
+    /// The SAU's KINN model in --models (`family` or `family/version`); default: the exact
+    /// solver.
+    #[arg(long)]
+    pub sau_kinn: Option<String>,
+    /// The MAU's KINN model (`kinn-mau-dc` or `kinn-mau-wbc`, or `family/version`); default:
+    /// the exact solver.
+    #[arg(long)]
+    pub mau_kinn: Option<String>,
+}
+
+impl CellModels {
+    /// `line` settings with these models, `episodes` episodes and `seed`.
+    pub fn line_run(&self, episodes: usize, seed: u64) -> LineRun {
+        let mut s = LineRun {
+            episodes,
+            seed,
+            models: self.models.clone(),
+            ..LineRun::default()
+        };
+        s.reach.sau_kinn = self.sau_kinn.clone();
+        s.reach.mau_kinn = self.mau_kinn.clone();
+        s
+    }
+
+    /// The flags that name them, as a command line shows them.
+    pub fn flags(&self) -> String {
+        let mut f = format!("--models {}", self.models.display());
+        for (flag, v) in [
+            ("--sau-kinn", &self.sau_kinn),
+            ("--mau-kinn", &self.mau_kinn),
+        ] {
+            if let Some(v) = v {
+                f.push_str(&format!(" {flag} {v}"));
+            }
+        }
+        f
+    }
+}
+
+/// Runs `settings` into `out` behind a progress bar labelled `label`.
+pub fn run_line_with_bar(settings: &LineRun, out: &Path, label: &str) -> Result<RunSummary> {
+    let progress = bar(settings.episodes as u64, label);
+    let summary = run_line(settings, out, &mut |done, _| {
+        progress.set_position(done as u64)
+    })
+    .with_context(|| format!("running {label} episodes into {}", out.display()))?;
+    progress.finish_and_clear();
+    Ok(summary)
+}
+
 /// Reads a scenario's settings file, refusing unknown keys.
 fn settings<T: serde::de::DeserializeOwned + Default>(config: Option<&PathBuf>) -> Result<T> {
     match config {
@@ -169,7 +226,7 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
             let summary =
                 run_contingency(&s, &out, &mut |done, _| progress.set_position(done as u64));
             progress.finish_and_clear();
-            summary
+            summary.with_context(|| format!("running episodes into {}", out.display()))?
         }
         scenario => {
             let mut s: LineRun = match scenario.family() {
@@ -190,13 +247,9 @@ pub fn run(args: &RunArgs) -> Result<ExitCode> {
             if let Some(m) = &args.models {
                 s.models = m.clone();
             }
-            let progress = bar(s.episodes as u64, "episodes");
-            let summary = run_line(&s, &out, &mut |done, _| progress.set_position(done as u64));
-            progress.finish_and_clear();
-            summary
+            run_line_with_bar(&s, &out, "episodes")?
         }
-    }
-    .with_context(|| format!("running episodes into {}", out.display()))?;
+    };
     print_summary(&summary, &out);
     Ok(ExitCode::SUCCESS)
 }

@@ -553,14 +553,16 @@ fn eval_deployment_writes_both_groups_beside_the_papers_and_sends_nothing_unveri
         serde_json::from_str(&std::fs::read_to_string(out.join("deployment.json")).unwrap())
             .unwrap();
     let rows = json["rows"].as_array().unwrap();
-    assert_eq!(rows.len(), 4);
+    // Two families × the networks, the constant baseline and the ablation.
+    assert_eq!(rows.len(), 6);
+    assert!(md.contains("| single-robot | constant | 98.75 % |"), "{md}");
     for r in rows {
         assert_eq!(r["executed_unverified"], 0, "{r}");
         assert!(r["executed"].as_u64().unwrap() >= 1, "{r}");
     }
     assert!(json["producer"]["version"].is_string(), "{json}");
     // The rows' episodes are on disk, one directory per readings and family.
-    for readings in ["networks", "paper_precision"] {
+    for readings in ["networks", "constant", "paper_precision"] {
         for family in ["obstacles", "rusted"] {
             let run = dir.path().join("work").join(readings).join(family);
             assert!(run.join("episode-0000.mcap").exists(), "{}", run.display());

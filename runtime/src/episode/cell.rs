@@ -71,6 +71,45 @@ pub enum Readings {
     /// matching filter covariances, and the head always found. The networks still read every
     /// frame and trace (logged as usual); only the pose they give is replaced.
     PaperPrecision,
+    /// The trivial baseline beside the networks: every pose reading is the constant zero
+    /// offset (the mean of the training labels, which are centred), the head always found, the
+    /// networks' covariances in the filter — what the cell does without perception.
+    Constant,
+}
+
+impl Readings {
+    /// Every kind, in the reports' order.
+    pub const ALL: [Readings; 3] = [
+        Readings::Networks,
+        Readings::Constant,
+        Readings::PaperPrecision,
+    ];
+
+    /// Its name in settings and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Readings::Networks => "networks",
+            Readings::PaperPrecision => "paper_precision",
+            Readings::Constant => "constant",
+        }
+    }
+}
+
+impl std::str::FromStr for Readings {
+    type Err = Error;
+    /// A name (`paper-precision` is also accepted for `paper_precision`).
+    fn from_str(s: &str) -> Result<Self> {
+        Readings::ALL
+            .into_iter()
+            .find(|r| r.name() == s.replace('-', "_"))
+            .ok_or_else(|| Error::InvalidSetting {
+                key: "readings".to_string(),
+                reason: format!(
+                    "`{s}` is not one of {}",
+                    Readings::ALL.map(Readings::name).join(", ")
+                ),
+            })
+    }
 }
 
 /// √3: the vision RMSE is over x, y and z.
@@ -104,7 +143,7 @@ pub struct CellConfig {
     pub gate_chi2: f64,
     /// Disturbances of the cell (all off by default).
     pub disturbances: Disturbances,
-    /// The networks' readings, or the paper-precision ablation.
+    /// The networks' readings, the constant baseline, or the paper-precision ablation.
     pub readings: Readings,
 }
 
@@ -391,7 +430,7 @@ impl<'p> PerceivedCell<'p> {
             PoseSensor::new(name, &FUSED, matrix)
         };
         let (vision_sensor, force_sensor) = match config.readings {
-            Readings::Networks => (
+            Readings::Networks | Readings::Constant => (
                 sensor(
                     "vision",
                     &perception.vision.card().body.predicates.residual_covariance,
@@ -760,8 +799,14 @@ impl<'p> PerceivedCell<'p> {
         let mut reading = self
             .perception
             .see(&rgb.pixels, depth.as_ref().map(|d| d.pixels.as_slice()))?;
-        if self.config.readings == Readings::PaperPrecision {
-            let [x, y, tx, ty] = self.paper_reading("vision", offset, PAPER_VISION_SIGMA);
+        let replaced = match self.config.readings {
+            Readings::Networks => None,
+            Readings::PaperPrecision => {
+                Some(self.paper_reading("vision", offset, PAPER_VISION_SIGMA))
+            }
+            Readings::Constant => Some([0.0; 4]),
+        };
+        if let Some([x, y, tx, ty]) = replaced {
             (reading.pose.x, reading.pose.y) = (x, y);
             (reading.pose.tilt_x, reading.pose.tilt_y) = (tx, ty);
             if !reading.symbols.iter().any(|s| s == "pattern") {
@@ -935,10 +980,14 @@ impl<'p> PerceivedCell<'p> {
         params.misalignment.tilt_y_rad = clip(offset[3], FORCE_TILT_RAD);
         let (wrench, labels) = simulate_force(&params)?;
         let mut reading = self.perception.feel(&wrench)?;
-        if self.config.readings == Readings::PaperPrecision {
-            let m = &params.misalignment;
-            let truth = [m.dx_m, m.dy_m, m.tilt_x_rad, m.tilt_y_rad];
-            let [x, y, tx, ty] = self.paper_reading("force", truth, PAPER_FORCE_SIGMA);
+        let m = &params.misalignment;
+        let truth = [m.dx_m, m.dy_m, m.tilt_x_rad, m.tilt_y_rad];
+        let replaced = match self.config.readings {
+            Readings::Networks => None,
+            Readings::PaperPrecision => Some(self.paper_reading("force", truth, PAPER_FORCE_SIGMA)),
+            Readings::Constant => Some([0.0; 4]),
+        };
+        if let Some([x, y, tx, ty]) = replaced {
             let r = &mut reading.misalignment;
             (r.x, r.y, r.tilt_x, r.tilt_y) = (x, y, tx, ty);
         }
