@@ -27,8 +27,8 @@ pub use error::{Error, Result};
 pub use force::{FORCE_POSE_NAMES, FORCE_YAW_ORDER, ForceArch, ForceNormalisation};
 pub use fusion::{Innovation, PoseKalman, PoseSensor, residual_covariance};
 pub use perception::{
-    Familiarity, ForceCard, PredicateCalibration, PredicateHeads, ResidualCovariance, TensorLayout,
-    VisionCard,
+    Familiarity, ForceCard, PoseMeasurement, PredicateCalibration, PredicateHeads,
+    ResidualCovariance, TensorLayout, VisionCard,
 };
 pub use predicates::{
     COARSE_POSE_M, NEAR_SCREW_M, PREDICATES, PositionEstimate, PredicateSource, PredicateSpec,

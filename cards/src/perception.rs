@@ -174,6 +174,111 @@ pub struct PredicateHeads {
     pub calibration: BTreeMap<String, PredicateCalibration>,
     /// Residual covariance of its pose estimate (validation split).
     pub residual_covariance: ResidualCovariance,
+    /// Its pose reading as a linear measurement of the truth (validation split); absent in
+    /// cards exported before it was fitted, whose readings are then taken as unbiased.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pose_measurement: Option<PoseMeasurement>,
+}
+
+/// A network's pose reading as a linear measurement of the true pose, fitted on the validation
+/// split: reading = gain ∘ truth + offset + e, e ~ N(0, noise).
+///
+/// A network trained with a squared loss reads the posterior mean under its training labels:
+/// where the input says little about a component, the reading is shrunk towards the labels'
+/// mean (the force network's tilt gain is ≈ 0.3). Taken as an unbiased measurement, such a
+/// reading pulls a filter towards zero offset with a confidence it does not have; inverted
+/// through this model, it counts as what it is, a measurement of noise `noise / gain²`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseMeasurement {
+    /// Component names (as in [`ResidualCovariance`]).
+    pub components: Vec<String>,
+    /// Least-squares slope of the reading on the truth, per component.
+    pub gain: Vec<f64>,
+    /// Intercept of that fit, per component (metres, radians).
+    pub offset: Vec<f64>,
+    /// Row-major covariance of the fit's residuals.
+    pub noise: Vec<Vec<f64>>,
+    /// Samples it was fitted on.
+    pub samples: usize,
+}
+
+impl PoseMeasurement {
+    /// Smallest gain inverted: a component read with less carries (almost) no information and
+    /// is inverted at this gain, its noise growing by 1 / gain² accordingly.
+    pub const MIN_GAIN: f64 = 0.05;
+
+    /// Fits the model to `predictions` against `targets` (rows are samples, columns
+    /// `components`).
+    pub fn fit(
+        components: &[&str],
+        predictions: &[Vec<f64>],
+        targets: &[Vec<f64>],
+    ) -> Result<Self> {
+        let n = predictions.len();
+        let dims = components.len();
+        if n < 3 || targets.len() != n {
+            return Err(Error::NotEnoughData {
+                what: "pose measurement samples (predictions and targets of equal count)".into(),
+                needed: 3,
+                found: n.min(targets.len()),
+            });
+        }
+        if predictions.iter().chain(targets).any(|r| r.len() != dims) {
+            return Err(Error::Fusion {
+                sensor: "pose measurement".into(),
+                reason: format!("every prediction and target must have {dims} components"),
+            });
+        }
+        let mean = |rows: &[Vec<f64>], d: usize| rows.iter().map(|r| r[d]).sum::<f64>() / n as f64;
+        let mut gain = Vec::with_capacity(dims);
+        let mut offset = Vec::with_capacity(dims);
+        for d in 0..dims {
+            let (mp, mt) = (mean(predictions, d), mean(targets, d));
+            let (mut cov, mut var) = (0.0, 0.0);
+            for (p, t) in predictions.iter().zip(targets) {
+                cov += (p[d] - mp) * (t[d] - mt);
+                var += (t[d] - mt) * (t[d] - mt);
+            }
+            // A constant target (yaw of a round head) has no slope: read as unbiased.
+            let g = if var > 0.0 { cov / var } else { 1.0 };
+            gain.push(g);
+            offset.push(mp - g * mt);
+        }
+        let fitted: Vec<Vec<f64>> = targets
+            .iter()
+            .map(|t| (0..dims).map(|d| gain[d] * t[d] + offset[d]).collect())
+            .collect();
+        Ok(Self {
+            components: components.iter().map(|c| c.to_string()).collect(),
+            gain,
+            offset,
+            noise: crate::fusion::residual_covariance(predictions, &fitted)?,
+            samples: n,
+        })
+    }
+
+    /// The measurement of the truth behind `reading` (in `components` order): reading −
+    /// offset divided by the gain (at least [`Self::MIN_GAIN`]).
+    pub fn invert(&self, reading: &[f64]) -> Vec<f64> {
+        reading
+            .iter()
+            .enumerate()
+            .map(|(i, r)| (r - self.offset[i]) / self.gain[i].max(Self::MIN_GAIN))
+            .collect()
+    }
+
+    /// The noise covariance of [`Self::invert`]'s measurement: noise / (gainᵢ gainⱼ).
+    pub fn inverted_noise(&self) -> Vec<Vec<f64>> {
+        let g = |i: usize| self.gain[i].max(Self::MIN_GAIN);
+        (0..self.components.len())
+            .map(|i| {
+                (0..self.components.len())
+                    .map(|j| self.noise[i][j] / (g(i) * g(j)))
+                    .collect()
+            })
+            .collect()
+    }
 }
 
 /// The vision network's card body: with the weights, everything a runtime without this code
@@ -253,5 +358,39 @@ mod tests {
             ..cov
         };
         assert!(bad.sensor("vision").is_err(), "not positive definite");
+    }
+
+    #[test]
+    fn a_shrunk_reading_is_inverted_to_an_unbiased_measurement() {
+        // x read at gain 0.3 with an offset of 1 mm and ±0.5 mm noise; y read exactly.
+        let truths: Vec<Vec<f64>> = (0..200)
+            .map(|i| vec![(f64::from(i) - 100.0) * 3e-5, f64::from(i % 7) * 1e-3])
+            .collect();
+        let noise = |i: usize| if i.is_multiple_of(2) { 5e-4 } else { -5e-4 };
+        let readings: Vec<Vec<f64>> = truths
+            .iter()
+            .enumerate()
+            .map(|(i, t)| vec![0.3 * t[0] + 1e-3 + noise(i), t[1]])
+            .collect();
+        let m = PoseMeasurement::fit(&["x", "y"], &readings, &truths).unwrap();
+        assert!((m.gain[0] - 0.3).abs() < 0.01, "{:?}", m.gain);
+        assert!((m.gain[1] - 1.0).abs() < 1e-9);
+        assert!((m.offset[0] - 1e-3).abs() < 1e-4, "{:?}", m.offset);
+        assert!((m.noise[0][0].sqrt() - 5e-4).abs() < 5e-5, "{:?}", m.noise);
+        // Inverted, the reading of a 3 mm offset (0.3 · 3 + 1 = 1.9 mm) says 3 mm again, with
+        // the noise grown by 1 / 0.3².
+        let z = m.invert(&[1.9e-3, 2e-3]);
+        assert!((z[0] - 3e-3).abs() < 2e-4, "{z:?}");
+        assert!((z[1] - 2e-3).abs() < 1e-9);
+        let r = m.inverted_noise();
+        assert!((r[0][0] / m.noise[0][0] - 1.0 / (m.gain[0] * m.gain[0])).abs() < 1e-6);
+        // A component the network does not read at all is inverted at the smallest gain.
+        let flat: Vec<Vec<f64>> = truths.iter().map(|_| vec![0.0, 0.0]).collect();
+        let blind = PoseMeasurement::fit(&["x", "y"], &flat, &truths).unwrap();
+        assert_eq!(
+            blind.invert(&[1e-3, 0.0])[0],
+            1e-3 / PoseMeasurement::MIN_GAIN
+        );
+        assert!(PoseMeasurement::fit(&["x", "y"], &readings[..2], &truths[..2]).is_err());
     }
 }

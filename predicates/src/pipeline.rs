@@ -8,7 +8,9 @@ use std::time::Instant;
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 use serde_json::json;
-use unbolt_cards::{Card, DatasetRef, PredicateHeads, ResidualCovariance, WEIGHTS_FILE};
+use unbolt_cards::{
+    Card, DatasetRef, PoseMeasurement, PredicateHeads, ResidualCovariance, WEIGHTS_FILE,
+};
 use unbolt_datasets::SampleSet;
 use unbolt_store::{ModelStore, RunDir, RunState};
 
@@ -268,10 +270,12 @@ fn calibrate_and_publish<M: Modality>(
         "test_constant_baseline": baseline.errors(&observable_labels::<M>(&test)),
         "run_tag": run_tag,
     });
+    let (residual_covariance, pose_measurement) = pose_noise::<M>(&val, &val_eval.predictions)?;
     let heads = PredicateHeads {
         thresholds,
         calibration,
-        residual_covariance: pose_residual_covariance::<M>(&val, &val_eval.predictions)?,
+        residual_covariance,
+        pose_measurement: Some(pose_measurement),
     };
     let body = M::body(predictor, tensor_layout(M::TENSOR_NOTES), heads, context);
     let config = serde_json::to_value(cfg).map_err(Error::serialise("the config"))?;
@@ -330,25 +334,26 @@ fn published_by(
     Ok(None)
 }
 
-/// Residual covariance of a network's pose estimate over some samples: the measurement noise
-/// its Kalman sensor uses.
-fn pose_residual_covariance<M: Modality>(
+/// The noise of a network's pose estimate over some samples, as its Kalman sensor uses it:
+/// the residual covariance, and the estimate as a linear measurement of the truth.
+fn pose_noise<M: Modality>(
     samples: &[&M::Sample],
     predictions: &[M::Prediction],
-) -> Result<ResidualCovariance> {
+) -> Result<(ResidualCovariance, PoseMeasurement)> {
+    const COMPONENTS: [&str; 6] = ["x", "y", "z", "tilt_x", "tilt_y", "yaw"];
     let (estimates, truths): (Vec<Vec<f64>>, Vec<Vec<f64>>) = samples
         .iter()
         .zip(predictions)
         .filter_map(|(s, p)| M::residual(s, p))
         .map(|(estimate, truth)| (estimate.to_vec(), truth.to_vec()))
         .unzip();
-    Ok(ResidualCovariance {
-        components: ["x", "y", "z", "tilt_x", "tilt_y", "yaw"]
-            .map(String::from)
-            .to_vec(),
+    let covariance = ResidualCovariance {
+        components: COMPONENTS.map(String::from).to_vec(),
         matrix: unbolt_cards::residual_covariance(&estimates, &truths)?,
         samples: estimates.len(),
-    })
+    };
+    let measurement = PoseMeasurement::fit(&COMPONENTS, &estimates, &truths)?;
+    Ok((covariance, measurement))
 }
 
 /// What the training loop needs of a modality.

@@ -98,6 +98,7 @@ fn line_episodes_log_frames_traces_and_readings_that_agree_with_what_was_simulat
     let vision_dir = models.join("vision").join("v1");
     let force_dir = models.join("force").join("v1");
     let perception = Perception::load(&vision_dir, &force_dir).unwrap();
+    let vision_card = perception.vision.card().clone();
     let (_, burn) = load::<Vision>(&vision_dir, &BurnDevice::flex()).unwrap();
     let mut frames = 0;
     let mut explorations = 0;
@@ -145,6 +146,44 @@ fn line_episodes_log_frames_traces_and_readings_that_agree_with_what_was_simulat
                 .fold((255u8, 0u8), |(lo, hi), &p| (lo.min(p), hi.max(p)));
             assert!(hi - lo > 40, "a flat frame ({lo}..{hi})");
             frames += 1;
+        }
+        // What the filter fuses is the reading inverted through the card's measurement model
+        // (reading − offset) / gain, plus the tool's own offset: a vision reading used by the
+        // filter is followed by its fusion step with that measurement.
+        let m = vision_card
+            .body
+            .predicates
+            .pose_measurement
+            .as_ref()
+            .unwrap();
+        let pick = |name: &str| m.components.iter().position(|c| c == name).unwrap();
+        let comps = ["x", "y", "tilt_x", "tilt_y"].map(pick);
+        let readings: Vec<_> = record
+            .topic("/perception/vision")
+            .filter(|v| v.data["used"] == true)
+            .collect();
+        let fusions: Vec<_> = record
+            .topic("/perception/fusion")
+            .filter(|f| f.data["sensor"] == "vision")
+            .collect();
+        assert_eq!(readings.len(), fusions.len());
+        for (v, f) in readings.iter().zip(&fusions) {
+            let pose = &v.data["pose"];
+            for (k, (name, &c)) in ["x", "y", "tilt_x", "tilt_y"]
+                .iter()
+                .zip(&comps)
+                .enumerate()
+            {
+                let reading = pose[name].as_f64().unwrap();
+                let tool = v.data["tool_offset"][k].as_f64().unwrap();
+                let gain = m.gain[c].max(unbolt_cards::PoseMeasurement::MIN_GAIN);
+                let expected = (reading - m.offset[c]) / gain + tool;
+                let measured = f.data["measured"][k].as_f64().unwrap();
+                assert!(
+                    (measured - expected).abs() < 1e-9,
+                    "{name}: {measured} vs {expected}"
+                );
+            }
         }
         // Each exploration's trace is on /force/wrench, as long as the reading says, and the
         // wrench is not constant: the sleeve touched something.
@@ -258,12 +297,41 @@ fn eval_fusion_writes_the_three_rows_beside_the_papers() {
         .unwrap();
         assert_eq!(summary["settings"]["settings"]["cell"]["fusion"], mode);
     }
-    // Vision only never explores by force.
+    // Vision only never explores by force: after a missed insertion the camera looks again
+    // (an aim_f it cannot run is never planned).
     let vision_logs = dir.path().join("runs/vision");
+    let mut looked_again = 0;
     for i in 0..2 {
         let record = read_episode(&vision_logs.join(format!("episode-{i:04}.mcap"))).unwrap();
         assert_eq!(record.topic("/perception/force").count(), 0);
+        let failed = record
+            .topic("/world/decisions")
+            .filter(|d| d.data["decision"] == "primitive_failed")
+            .count();
+        assert_eq!(failed, 0, "episode {i}");
+        let m = &record.messages;
+        for (k, miss) in m
+            .iter()
+            .enumerate()
+            .filter(|(_, m)| m.topic == "/cell/insertion" && m.data["captured"] == false)
+        {
+            let next = m[k + 1..]
+                .iter()
+                .find(|n| n.topic == "/cell/insertion" || n.topic == "/perception/vision");
+            if let Some(next) = next {
+                assert_eq!(
+                    next.topic, "/perception/vision",
+                    "episode {i}: {}",
+                    miss.data
+                );
+                looked_again += 1;
+            }
+        }
     }
+    assert!(
+        looked_again >= 1,
+        "no vision-only insertion was missed and retried"
+    );
     // Force only explores before its first insertion (its frames give no fine pose), and
     // every row's insertions go down (none is refused for want of a fine pose).
     for i in 0..2 {

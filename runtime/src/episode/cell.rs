@@ -7,12 +7,16 @@
 //! tilts up to 10°). `aim_v` renders the eye-in-hand RGB-D frame at the tool's current pose and
 //! the vision network reads it; `aim_f` simulates the force exploration from the tool's
 //! current offset and the force network reads the trace. Each reading updates a Kalman filter
-//! of the screw pose (x, y, tilt_x, tilt_y; the networks' residual covariances from their
-//! cards as measurement noise, a χ² gate on the innovation: a force reading that disagrees
-//! with vision re-initialises the filter from force, §4.3's cross-validation), and the tool
-//! moves to the filter's mean. `insert` captures the head only when the remaining offset is
-//! within the sleeve's capture (1.5 mm lateral, 2° tilt by default); a missed insertion is
-//! observed as `clamped` and `target_aim` false, and the monitor replans (aim_f, insert).
+//! of the screw pose (x, y, tilt_x, tilt_y): a reading is first inverted through its card's
+//! measurement model (reading = gain ∘ truth + offset + noise, fitted on the validation split:
+//! a network that reads a component weakly shrinks it towards zero, and counts as the weak
+//! measurement it is), a χ² gate checks the innovation (a force reading that disagrees with
+//! vision re-initialises the filter from force, §4.3's cross-validation), and the tool moves
+//! to the filter's mean. `insert` captures the head only when the remaining offset is within
+//! the sleeve's capture (1.5 mm lateral, 2° tilt by default); a missed insertion is observed
+//! as `clamped` and `target_aim` false, grows the filter's covariance by the capture's size
+//! (the belief it followed was wrong), and the monitor replans (aim_f, insert; aim_v again
+//! when force exploration is off).
 //! Every frame, trace, reading, fusion step and insertion is logged; the simulator's truth
 //! behind each frame and trace goes to `/sim/truth`, for evaluation only.
 
@@ -23,7 +27,7 @@ use std::rc::Rc;
 use base64::Engine as _;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
-use unbolt_cards::{PoseKalman, PoseSensor, ResidualCovariance};
+use unbolt_cards::{PoseKalman, PoseMeasurement, PoseSensor, PredicateHeads};
 use unbolt_datasets::{ALIGNED_LATERAL_M, ALIGNED_TILT_RAD, Distribution};
 use unbolt_sim::{
     AIM_LATERAL_M, AIM_TILT_RAD, FORCE_LATERAL_M, FORCE_TILT_RAD, VisionParams, render_vision,
@@ -357,6 +361,10 @@ pub struct PerceivedCell<'p> {
     shared: Rc<RefCell<Shared>>,
     vision_sensor: PoseSensor,
     force_sensor: PoseSensor,
+    /// How each network's reading becomes a measurement (identity for the ablations' unbiased
+    /// readings and for cards without a fitted measurement model).
+    vision_reader: Reader,
+    force_reader: Reader,
     /// Messages per channel written so far (the cell is the only writer of its channels, so
     /// these are the log's sequence numbers).
     sequences: BTreeMap<&'static str, u32>,
@@ -375,23 +383,67 @@ struct FusionStep<'i> {
     correction: [f64; 4],
 }
 
-/// The sensor of `covariance` restricted to the filtered components.
-fn sensor(name: &str, covariance: &ResidualCovariance) -> Result<PoseSensor> {
-    let index = |c: &str| covariance.components.iter().position(|x| x == c);
-    let idx: Vec<usize> = FUSED
-        .iter()
-        .map(|c| {
-            index(c).ok_or_else(|| Error::InvalidSetting {
-                key: format!("{name} card residual covariance"),
-                reason: format!("has no component `{c}`"),
+/// How a network's reading of the filtered components becomes a measurement of them:
+/// (reading − offset) / gain, per component.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Reader {
+    gain: [f64; 4],
+    offset: [f64; 4],
+}
+
+impl Reader {
+    /// Readings taken as unbiased measurements.
+    const IDENTITY: Self = Self {
+        gain: [1.0; 4],
+        offset: [0.0; 4],
+    };
+
+    fn measure(&self, reading: [f64; 4]) -> [f64; 4] {
+        std::array::from_fn(|i| (reading[i] - self.offset[i]) / self.gain[i])
+    }
+}
+
+/// The sensor of a card's pose noise restricted to the filtered components, and how its
+/// readings are measured: through the card's fitted measurement model when it has one (the
+/// inverted model's noise is then the sensor's), else as unbiased readings with the residual
+/// covariance.
+fn sensor(name: &str, heads: &PredicateHeads) -> Result<(PoseSensor, Reader)> {
+    let pick = |components: &[String], what: &str| -> Result<Vec<usize>> {
+        FUSED
+            .iter()
+            .map(|c| {
+                components
+                    .iter()
+                    .position(|x| x == c)
+                    .ok_or_else(|| Error::InvalidSetting {
+                        key: format!("{name} card {what}"),
+                        reason: format!("has no component `{c}`"),
+                    })
             })
-        })
-        .collect::<Result<_>>()?;
-    let matrix = idx
-        .iter()
-        .map(|&i| idx.iter().map(|&j| covariance.matrix[i][j]).collect())
-        .collect();
-    Ok(PoseSensor::new(name, &FUSED, matrix)?)
+            .collect()
+    };
+    let restrict = |matrix: &[Vec<f64>], idx: &[usize]| -> Vec<Vec<f64>> {
+        idx.iter()
+            .map(|&i| idx.iter().map(|&j| matrix[i][j]).collect())
+            .collect()
+    };
+    match &heads.pose_measurement {
+        Some(m) => {
+            let idx = pick(&m.components, "pose measurement")?;
+            let reader = Reader {
+                gain: std::array::from_fn(|k| m.gain[idx[k]].max(PoseMeasurement::MIN_GAIN)),
+                offset: std::array::from_fn(|k| m.offset[idx[k]]),
+            };
+            let noise = restrict(&m.inverted_noise(), &idx);
+            Ok((PoseSensor::new(name, &FUSED, noise)?, reader))
+        }
+        None => {
+            let covariance = &heads.residual_covariance;
+            let idx = pick(&covariance.components, "residual covariance")?;
+            let matrix = restrict(&covariance.matrix, &idx);
+            Ok((PoseSensor::new(name, &FUSED, matrix)?, Reader::IDENTITY))
+        }
+    }
 }
 
 /// A frame as PNG bytes (encoding an in-memory image fails only on a size overflow).
@@ -429,20 +481,15 @@ impl<'p> PerceivedCell<'p> {
                 .collect();
             PoseSensor::new(name, &FUSED, matrix)
         };
-        let (vision_sensor, force_sensor) = match config.readings {
+        let ((vision_sensor, vision_reader), (force_sensor, force_reader)) = match config.readings {
             Readings::Networks | Readings::Constant => (
-                sensor(
-                    "vision",
-                    &perception.vision.card().body.predicates.residual_covariance,
-                )?,
-                sensor(
-                    "force",
-                    &perception.force.card().body.predicates.residual_covariance,
-                )?,
+                sensor("vision", &perception.vision.card().body.predicates)?,
+                sensor("force", &perception.force.card().body.predicates)?,
             ),
+            // Truth plus Gaussian noise: unbiased readings.
             Readings::PaperPrecision => (
-                diagonal("vision", PAPER_VISION_SIGMA)?,
-                diagonal("force", PAPER_FORCE_SIGMA)?,
+                (diagonal("vision", PAPER_VISION_SIGMA)?, Reader::IDENTITY),
+                (diagonal("force", PAPER_FORCE_SIGMA)?, Reader::IDENTITY),
             ),
         };
         Ok(Self {
@@ -457,6 +504,8 @@ impl<'p> PerceivedCell<'p> {
             shared: Shared::new(reach),
             vision_sensor,
             force_sensor,
+            vision_reader,
+            force_reader,
             sequences: BTreeMap::new(),
             pending: Vec::new(),
             counts: PerceptionCounts::default(),
@@ -510,6 +559,12 @@ impl<'p> PerceivedCell<'p> {
             data,
         });
         *seq
+    }
+
+    /// The filter's process noise: one step per missed insertion, of the capture's size.
+    fn miss_sigmas(&self) -> [f64; 4] {
+        let (lateral, tilt) = (self.config.capture_lateral_m, self.config.capture_tilt_rad);
+        [lateral, lateral, tilt, tilt]
     }
 
     fn draw(&mut self) -> u64 {
@@ -590,7 +645,7 @@ impl<'p> PerceivedCell<'p> {
             &FUSED,
             &[0.0; 4],
             &[lateral, lateral, tilt, tilt],
-            &[0.0; 4],
+            &self.miss_sigmas(),
         )?
         .with_gate(self.config.gate_chi2);
         self.arrivals += 1;
@@ -920,16 +975,12 @@ impl<'p> PerceivedCell<'p> {
     /// Fuses a vision reading into `key`'s filter and follows the estimate.
     fn fuse_vision(&mut self, key: &Key, reading: &VisionReading, t: u64) -> Result<()> {
         let (robot, screw) = (key.0.as_str(), key.1.as_str());
+        let e = &reading.pose;
+        let z = self.vision_reader.measure([e.x, e.y, e.tilt_x, e.tilt_y]);
         let engagement = self.engaged.get_mut(key).expect("engaged above");
         // The frame shows the offset from the tool now: a measurement of the arrival pose
         // once the tool's own motion is added back.
-        let e = &reading.pose;
-        let measured = [
-            e.x + engagement.applied[0],
-            e.y + engagement.applied[1],
-            e.tilt_x + engagement.applied[2],
-            e.tilt_y + engagement.applied[3],
-        ];
+        let measured: [f64; 4] = std::array::from_fn(|i| z[i] + engagement.applied[i]);
         let innovation = engagement.filter.update(&self.vision_sensor, &measured)?;
         if innovation.accepted {
             engagement.accepted += 1;
@@ -1034,14 +1085,12 @@ impl<'p> PerceivedCell<'p> {
                 "symbols": reading.symbols, "model": self.perception.force_model(),
             }),
         );
-        let engagement = self.engaged.get_mut(&key).expect("engaged above");
         let m = &reading.misalignment;
-        let measured = [
-            m.x + engagement.applied[0],
-            m.y + engagement.applied[1],
-            m.tilt_x + engagement.applied[2],
-            m.tilt_y + engagement.applied[3],
-        ];
+        let z = self.force_reader.measure([m.x, m.y, m.tilt_x, m.tilt_y]);
+        let engagement = self.engaged.get_mut(&key).expect("engaged above");
+        let measured: [f64; 4] = std::array::from_fn(|i| z[i] + engagement.applied[i]);
+        let miss = self.miss_sigmas();
+        let engagement = self.engaged.get_mut(&key).expect("engaged above");
         let innovation = engagement.filter.update(&self.force_sensor, &measured)?;
         let disagreement = !innovation.accepted;
         // A force reading is kept either way: fused, or the estimate restarted from it.
@@ -1058,7 +1107,7 @@ impl<'p> PerceivedCell<'p> {
                         .unwrap_or(0.0)
                 })
                 .collect();
-            engagement.filter = PoseKalman::new(&FUSED, &measured, &sigmas, &[0.0; 4])?
+            engagement.filter = PoseKalman::new(&FUSED, &measured, &sigmas, &miss)?
                 .with_gate(self.config.gate_chi2);
         }
         let correction = self.follow(&key, end)?;
@@ -1128,9 +1177,22 @@ impl<'p> PerceivedCell<'p> {
         );
         if !captured {
             self.counts.missed_insertions += 1;
+            // The belief the tool followed was off by more than the capture: its covariance
+            // grows by the capture's tolerance (the filter's process step), so the readings
+            // that follow move the tool again instead of being outweighed by it.
+            if let Some(e) = self.engaged.get_mut(&key) {
+                e.filter.predict();
+            }
             self.inner.set_fact(clamped, false);
             self.inner
                 .set_fact(self.atom(&p.aim, &[robot, screw]), false);
+            if self.config.fusion == Fusion::Vision {
+                // Without force exploration the camera must look again: the head's pattern
+                // is not observed either, so the replan is aim_v rather than an aim_f this
+                // cell cannot run.
+                self.inner
+                    .set_fact(self.atom(&p.pattern, &[robot, screw]), false);
+            }
         }
         Ok(())
     }
