@@ -20,7 +20,12 @@ mod throughput;
 #[command(name = "unbolt", version, propagate_version = true)]
 struct Cli {
     /// Log filter (tracing syntax, e.g. `info`, `unbolt_kinn=debug`); RUST_LOG overrides it.
-    #[arg(long, global = true, default_value = "info")]
+    /// The Delta kernel logs every snapshot and scan at `info`: it is kept to warnings.
+    #[arg(
+        long,
+        global = true,
+        default_value = "info,delta_kernel=warn,delta_kernel_default_engine=warn"
+    )]
     log: String,
     #[command(subcommand)]
     command: Command,

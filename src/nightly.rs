@@ -29,7 +29,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 use unbolt_datasets::SampleKind;
 use unbolt_predicates::{Force, RetrainConfig, RetrainRequest, Vision};
-use unbolt_relabel::{RelabelConfig, pool_manifest, relabel};
+use unbolt_relabel::{RelabelConfig, pool_manifest, relabel, relabel_to_table};
 use unbolt_runtime::episode::{LineRun, run_line};
 use unbolt_store::{FileLock, Producer, seed, write_atomic};
 
@@ -58,6 +58,95 @@ impl Default for RetrainStep {
     }
 }
 
+/// What kind of pool the relabelled rows go into.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum PoolKind {
+    /// A Parquet-directory pool (manifest, provenance Parquet, `pool.json`): one machine.
+    #[default]
+    Dir,
+    /// A Delta Lake table (Parquet data files + `_delta_log`) that many lines append to at
+    /// once; `path` may be a local path, a `file://` or an `s3://` URL.
+    Delta,
+}
+
+/// The pool: `pool = "data/pool"` (a directory pool, as before) or a table
+/// `[pool] kind = "delta", path = "..."`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PoolConfig {
+    /// Its kind.
+    pub kind: PoolKind,
+    /// Its directory, or the Delta table's location.
+    pub path: PathBuf,
+}
+
+impl PoolConfig {
+    /// Whether the pool is a Delta table.
+    pub fn is_delta(&self) -> bool {
+        self.kind == PoolKind::Delta
+    }
+
+    /// The location as text (object-store URLs are kept as given).
+    pub fn location(&self) -> Result<&str> {
+        self.path
+            .to_str()
+            .with_context(|| format!("{}: the pool location is not UTF-8", self.path.display()))
+    }
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PoolTable {
+    #[serde(default)]
+    kind: PoolKind,
+    path: PathBuf,
+}
+
+impl Serialize for PoolConfig {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        match self.kind {
+            // The form every config had before the Delta pool: resolved configs stay equal.
+            PoolKind::Dir => self.path.serialize(s),
+            kind => PoolTable {
+                kind,
+                path: self.path.clone(),
+            }
+            .serialize(s),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for PoolConfig {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct Visitor;
+        impl<'de> serde::de::Visitor<'de> for Visitor {
+            type Value = PoolConfig;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(
+                    "a pool directory, or a table with `kind` (\"dir\" or \"delta\") and `path`",
+                )
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> std::result::Result<PoolConfig, E> {
+                Ok(PoolConfig {
+                    kind: PoolKind::Dir,
+                    path: PathBuf::from(v),
+                })
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                map: A,
+            ) -> std::result::Result<PoolConfig, A::Error> {
+                let t = PoolTable::deserialize(serde::de::value::MapAccessDeserializer::new(map))?;
+                Ok(PoolConfig {
+                    kind: t.kind,
+                    path: t.path,
+                })
+            }
+        }
+        d.deserialize_any(Visitor)
+    }
+}
+
 /// `experiments/nightly.toml`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -67,8 +156,9 @@ pub struct NightlyConfig {
     /// The model store: the `vision` and `force` families whose current versions drive the
     /// cell and are retrained.
     pub models: PathBuf,
-    /// The pool the episodes are relabelled into.
-    pub pool: PathBuf,
+    /// The pool the episodes are relabelled into: a directory (`pool = "data/pool"`) or
+    /// `[pool] kind = "delta"`, `path = ...` for the Delta table many lines share.
+    pub pool: PoolConfig,
     /// The night's episodes (the `line` scenario's settings; `models` is ignored: the store
     /// above is used). The seed is mixed with the night's name, so each night sees new packs.
     pub episodes: LineRun,
@@ -85,7 +175,10 @@ impl Default for NightlyConfig {
         Self {
             runs: PathBuf::from("runs/nightly"),
             models: PathBuf::from("models"),
-            pool: PathBuf::from("data/pool"),
+            pool: PoolConfig {
+                kind: PoolKind::Dir,
+                path: PathBuf::from("data/pool"),
+            },
             episodes: LineRun::default(),
             relabel: RelabelConfig::default(),
             vision: None,
@@ -352,14 +445,27 @@ pub fn seed_store(from: &Path, to: &Path, families: &[&str]) -> Result<()> {
 /// The night's logs into the pool.
 fn relabel_step(cfg: &NightlyConfig, dir: &Path) -> Result<Value> {
     let logs = dir.join("episodes");
-    let s = relabel(&logs, &cfg.pool, &cfg.relabel, &mut |_, _| {})
-        .with_context(|| format!("relabelling {} into {}", logs.display(), cfg.pool.display()))?;
+    let pool = &cfg.pool.path;
+    let s = if cfg.pool.is_delta() {
+        relabel_to_table(&logs, cfg.pool.location()?, &cfg.relabel, &mut |_, _| {})
+    } else {
+        relabel(&logs, pool, &cfg.relabel, &mut |_, _| {})
+    }
+    .with_context(|| format!("relabelling {} into {}", logs.display(), pool.display()))?;
     Ok(serde_json::to_value(&s)?)
 }
 
-/// Training rows of `kind` in the pool.
-fn pool_train_rows(pool: &Path, kind: SampleKind) -> Result<u64> {
-    let Some(manifest) = pool_manifest(pool)? else {
+/// Training rows of `kind` in the pool (the Delta table's latest version).
+fn pool_train_rows(pool: &PoolConfig, kind: SampleKind) -> Result<u64> {
+    if pool.is_delta() {
+        let location = pool.location()?;
+        if !unbolt_lake::is_table(location) {
+            return Ok(0);
+        }
+        let table = unbolt_lake::PoolTable::open(location)?;
+        return Ok(table.train_rows(kind)?);
+    }
+    let Some(manifest) = pool_manifest(&pool.path)? else {
         return Ok(0);
     };
     Ok(manifest.files_of(kind).map(|f| f.splits.train).sum())
@@ -413,7 +519,7 @@ fn retrain_step(
     let run_dir = dir.join(format!("retrain-{name}"));
     let request = RetrainRequest {
         from: &from,
-        pool: &cfg.pool,
+        pool: &cfg.pool.path,
         config: rc,
         run_dir: Some(&run_dir),
     };

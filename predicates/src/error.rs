@@ -17,6 +17,9 @@ pub enum Error {
     /// The dataset formats (a missing manifest, a corrupt file, a generator's failure).
     #[error(transparent)]
     Datasets(#[from] unbolt_datasets::Error),
+    /// The pool's Delta table could not be read.
+    #[error(transparent)]
+    Lake(#[from] unbolt_lake::Error),
 
     // === Files and configs ===
     /// Reading or writing a file failed.

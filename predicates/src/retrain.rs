@@ -401,7 +401,9 @@ pub struct RetrainRequest<'a> {
     /// The model to start from: a version directory (`models/vision/v3`) or a family
     /// directory (`models/vision`: its current version).
     pub from: &'a Path,
-    /// The relabelled pool (a dataset directory).
+    /// The relabelled pool: a dataset directory, or the pool's Delta table (a directory with a
+    /// `_delta_log`, or an object-store URL), read at its latest version or at the version a
+    /// `@v<version>` suffix pins (the form a model card's dataset reference records).
     pub pool: &'a Path,
     /// The retraining config.
     pub config: &'a RetrainConfig,
@@ -454,6 +456,33 @@ fn resolve_from(from: &Path) -> Result<(ModelStore, String, String)> {
     let store = ModelStore::new(root);
     let version = store.current(&family)?.ok_or_else(missing)?;
     Ok((store, family, version))
+}
+
+/// The pool's samples of `S`'s kind, the reference a card records for them and the SHA-256
+/// identifying their content: a dataset directory (its path, its manifest's SHA-256) or the
+/// pool's Delta table at its latest or pinned version (`<table URL>@v<version>`, the SHA-256 of
+/// that version's data files).
+fn open_pool<S: DatasetSample>(pool: &Path) -> Result<(SampleSet<S>, String, String)> {
+    let location = pool.to_string_lossy();
+    if !unbolt_lake::is_table(&location) {
+        let set = SampleSet::<S>::open(pool)?;
+        let sha = set.manifest_sha256().to_string();
+        return Ok((set, pool.display().to_string(), sha));
+    }
+    let (_, version) = unbolt_lake::parse_location(&location)?;
+    let read = unbolt_lake::PoolTable::open(&location)?.read::<S>(version)?;
+    if read.samples.is_empty() {
+        return Err(unbolt_lake::Error::Table {
+            location: read.reference,
+            reason: format!("holds no {} rows", S::KIND.name()),
+        }
+        .into());
+    }
+    Ok((
+        SampleSet::from_samples(read.samples),
+        read.reference,
+        read.content_sha256,
+    ))
 }
 
 /// `rows` of `set`'s `split` at `share` replayed rows per row of the pool's, chosen by `seed`.
@@ -510,7 +539,7 @@ pub fn retrain<M: Modality>(
     export.promote = false;
     network.set_name(format!("{}-{}", cfg.name, family));
 
-    let pool = SampleSet::<M::Sample>::open(request.pool)?;
+    let (pool, pool_reference, pool_sha256) = open_pool::<M::Sample>(request.pool)?;
     let held_out = open_held_out::<M::Sample>(&cfg.gate, options)?;
     let replay = match (&replay_dir, cfg.replay.share > 0.0) {
         (Some(dir), true) => Some(SampleSet::<M::Sample>::open(dir)?),
@@ -521,7 +550,12 @@ pub fn retrain<M: Modality>(
         ("the replay dataset", replay.as_ref()),
     ] {
         let Some(set) = set else { continue };
-        if set.manifest_sha256() == held_out.manifest_sha256() {
+        let sha = if name == "the pool" {
+            pool_sha256.as_str()
+        } else {
+            set.manifest_sha256()
+        };
+        if sha == held_out.manifest_sha256() {
             return Err(Error::HeldOutTrainedOn {
                 held_out: cfg.gate.held_out.clone(),
                 reason: format!("it is {name}"),
@@ -575,12 +609,13 @@ pub fn retrain<M: Modality>(
         });
     }
     let mut dataset = dataset_ref(&pool, &parts);
-    dataset.dir = request.pool.display().to_string();
+    dataset.dir = pool_reference;
+    dataset.manifest_sha256 = pool_sha256.clone();
 
     let identity = RunIdentity {
         from: format!("{family}/{version}"),
         from_weights_sha256: &card.header.weights_sha256,
-        pool_manifest_sha256: pool.manifest_sha256(),
+        pool_manifest_sha256: &pool_sha256,
         replay_manifest_sha256: replay
             .as_ref()
             .map(|r| r.manifest_sha256().to_string())

@@ -7,12 +7,14 @@
 //! sample (run, episode file and SHA-256, message sequence number, log time, rule, the model
 //! whose decision was corrected), and the record of consumed episodes that makes relabelling
 //! idempotent and incremental. [`measure_throughput`] times the whole read-decode-write for
-//! `unbolt bench relabel`.
+//! `unbolt bench relabel`. [`relabel_to_table`] writes the same rows into the pool's Delta
+//! table (`unbolt-lake`) instead, where many relabels may append at once.
 
 mod bench;
 mod error;
 mod extract;
 mod pool;
+mod table;
 
 pub use bench::{BenchLog, Throughput, measure_throughput};
 pub use error::{Error, Result};
@@ -21,3 +23,4 @@ pub use pool::{
     ConsumedEpisode, POOL_FILE, POOL_FORMAT, PoolRecord, RelabelSummary, log_files, pool_manifest,
     relabel,
 };
+pub use table::relabel_to_table;

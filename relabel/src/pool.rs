@@ -33,7 +33,7 @@ use unbolt_runtime::episode::read_episode;
 use unbolt_store::{Producer, sha256_hex, write_atomic};
 
 use crate::error::{Error, Result};
-use crate::extract::{Provenance, RelabelConfig, Row, extract};
+use crate::extract::{Extracted, Provenance, RelabelConfig, Row, extract};
 
 /// Name of the pool's own record.
 pub const POOL_FILE: &str = "pool.json";
@@ -75,13 +75,16 @@ pub struct PoolRecord {
 pub struct RelabelSummary {
     /// The pool.
     pub pool: PathBuf,
+    /// `dir` (the Parquet-directory pool) or `delta` (the Delta table).
+    pub pool_kind: String,
     /// Log files found.
     pub logs: usize,
     /// Of those, episodes relabelled now.
     pub relabelled: usize,
     /// Of those, episodes the pool had already consumed (or duplicates of another log).
     pub already_consumed: usize,
-    /// Bytes of the logs relabelled now.
+    /// Bytes of the logs relabelled now (Delta pool: with those whose episodes another writer
+    /// committed first).
     pub input_bytes: u64,
     /// Rows added, per rule (and the unlabelled and skipped counts).
     pub rows: BTreeMap<String, u64>,
@@ -89,8 +92,11 @@ pub struct RelabelSummary {
     pub vision_rows: usize,
     /// Force rows added.
     pub force_rows: usize,
-    /// The manifest revision that committed them (`None` when nothing was added).
+    /// The manifest revision (directory pool) or table version (Delta pool) that committed
+    /// them (`None` when nothing was added).
     pub revision: Option<u64>,
+    /// Delta pool: commits lost to another writer and retried.
+    pub commit_conflicts: usize,
     /// Wall time, seconds.
     pub wall_s: f64,
     /// The code that did it.
@@ -182,63 +188,33 @@ pub fn relabel(
             .iter()
             .flat_map(|f| f.source_runs.iter().cloned()),
     );
-    let mut summary = RelabelSummary {
-        pool: pool.to_path_buf(),
-        logs: files.len(),
-        relabelled: 0,
-        already_consumed: 0,
-        input_bytes: 0,
-        rows: BTreeMap::new(),
-        vision_rows: 0,
-        force_rows: 0,
-        revision: None,
-        wall_s: 0.0,
-        producer: Producer::current(),
-    };
+    let mut summary = RelabelSummary::new(pool, files.len(), "dir");
     let mut vision: Vec<(VisionSample, String)> = Vec::new();
     let mut force: Vec<(ForceSample, String)> = Vec::new();
     let mut provenance: Vec<Provenance> = Vec::new();
     let mut new_episodes = Vec::new();
-    for (i, path) in files.iter().enumerate() {
-        let bytes = std::fs::read(path).map_err(|e| Error::Log {
-            path: path.clone(),
-            reason: e.to_string(),
-        })?;
-        let sha = sha256_hex(&bytes);
-        if !consumed.insert(sha.clone()) {
-            summary.already_consumed += 1;
-            progress(i + 1, files.len());
-            continue;
-        }
-        let episode = read_episode(path)?;
-        let extracted = extract(path, &sha, &episode, config)?;
-        summary.relabelled += 1;
-        summary.input_bytes += bytes.len() as u64;
-        for (rule, n) in &extracted.counts {
-            *summary.rows.entry(rule.clone()).or_insert(0) += n;
-        }
-        for row in extracted.rows {
-            provenance.push(row.provenance().clone());
-            match row {
-                Row::Vision(s, _) => vision.push((*s, sha.clone())),
-                Row::Force(s, _) => force.push((*s, sha.clone())),
+    each_new_episode(
+        &files,
+        &mut consumed,
+        config,
+        &mut summary,
+        progress,
+        &mut |sha, run, file, extracted| {
+            for row in extracted.rows {
+                provenance.push(row.provenance().clone());
+                match row {
+                    Row::Vision(s, _) => vision.push((*s, sha.clone())),
+                    Row::Force(s, _) => force.push((*s, sha.clone())),
+                }
             }
-        }
-        new_episodes.push(ConsumedEpisode {
-            sha256: sha,
-            run: path
-                .parent()
-                .and_then(|d| d.file_name())
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default(),
-            file: path
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default(),
-            rows: extracted.counts,
-        });
-        progress(i + 1, files.len());
-    }
+            new_episodes.push(ConsumedEpisode {
+                sha256: sha,
+                run,
+                file,
+                rows: extracted.counts,
+            });
+        },
+    )?;
     summary.vision_rows = vision.len();
     summary.force_rows = force.len();
     if !provenance.is_empty() {
@@ -266,6 +242,71 @@ pub fn relabel(
     drop(writer);
     summary.wall_s = started.elapsed().as_secs_f64();
     Ok(summary)
+}
+
+impl RelabelSummary {
+    /// An empty summary of a relabel of `logs` log files into `pool`.
+    pub(crate) fn new(pool: &Path, logs: usize, pool_kind: &'static str) -> Self {
+        Self {
+            pool: pool.to_path_buf(),
+            pool_kind: pool_kind.to_string(),
+            logs,
+            relabelled: 0,
+            already_consumed: 0,
+            input_bytes: 0,
+            rows: BTreeMap::new(),
+            vision_rows: 0,
+            force_rows: 0,
+            revision: None,
+            commit_conflicts: 0,
+            wall_s: 0.0,
+            producer: Producer::current(),
+        }
+    }
+}
+
+/// Reads and relabels each log of `files` whose SHA-256 is not in `consumed` (adding it),
+/// handing each episode's SHA-256, run, file name and rows to `each`, and counting it in
+/// `summary`.
+pub(crate) fn each_new_episode(
+    files: &[PathBuf],
+    consumed: &mut BTreeSet<String>,
+    config: &RelabelConfig,
+    summary: &mut RelabelSummary,
+    progress: &mut dyn FnMut(usize, usize),
+    each: &mut dyn FnMut(String, String, String, Extracted),
+) -> Result<()> {
+    for (i, path) in files.iter().enumerate() {
+        let bytes = std::fs::read(path).map_err(|e| Error::Log {
+            path: path.clone(),
+            reason: e.to_string(),
+        })?;
+        let sha = sha256_hex(&bytes);
+        if !consumed.insert(sha.clone()) {
+            summary.already_consumed += 1;
+            progress(i + 1, files.len());
+            continue;
+        }
+        let episode = read_episode(path)?;
+        let extracted = extract(path, &sha, &episode, config)?;
+        summary.relabelled += 1;
+        summary.input_bytes += bytes.len() as u64;
+        for (rule, n) in &extracted.counts {
+            *summary.rows.entry(rule.clone()).or_insert(0) += n;
+        }
+        let run = path
+            .parent()
+            .and_then(|d| d.file_name())
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let file = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        each(sha, run, file, extracted);
+        progress(i + 1, files.len());
+    }
+    Ok(())
 }
 
 /// Writes rows as dataset files of at most [`ROWS_PER_FILE`], each naming the episodes its

@@ -487,7 +487,7 @@ fn eval_continual(args: &EvalContinualArgs) -> Result<ExitCode> {
         cfg.runs.display(),
         cfg.episodes.episodes,
         cfg.episodes.cell.distribution,
-        cfg.pool.display(),
+        cfg.pool.path.display(),
         cfg.episodes.monitor.max_replans,
     );
     let md = unbolt_eval::continual_markdown(&rows, &how);

@@ -5,7 +5,9 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use unbolt_relabel::{RelabelConfig, log_files, relabel};
+use unbolt_relabel::{RelabelConfig, log_files, relabel, relabel_to_table};
+
+use crate::nightly::PoolKind;
 
 use crate::progress::bar;
 
@@ -21,14 +23,23 @@ use crate::progress::bar;
 /// <pool>/provenance/*.parquet and the consumed episodes to <pool>/pool.json. Relabelling the
 /// same logs again adds nothing; a killed relabel leaves the pool valid and the rerun
 /// completes it.
+///
+/// With --pool-kind delta, --pool is a Delta Lake table (a path, a file:// or an s3:// URL;
+/// created if missing) that any number of relabels may append to at once: each commits its
+/// episodes as one table version, and an episode already in the table (by its log's SHA-256)
+/// adds nothing.
 #[derive(Debug, Args)]
 pub struct RelabelArgs {
     /// An episode log, or a directory searched for .mcap files (subdirectories too).
     #[arg(long)]
     logs: PathBuf,
-    /// The pool directory (created if missing).
+    /// The pool directory, or with --pool-kind delta the table's path or URL (created if
+    /// missing).
     #[arg(long)]
     pool: PathBuf,
+    /// `dir`: a Parquet-directory pool; `delta`: a Delta Lake table.
+    #[arg(long, value_enum, default_value_t = PoolKind::Dir)]
+    pool_kind: PoolKind,
     /// Share of `confirmed` frames kept, in [0, 1].
     #[arg(long, default_value_t = RelabelConfig::default().confirmed_rate)]
     confirmed_rate: f64,
@@ -47,9 +58,16 @@ pub fn run(args: &RelabelArgs) -> Result<ExitCode> {
         .with_context(|| format!("listing {}", args.logs.display()))?
         .len();
     let progress = bar(total as u64, "episodes");
-    let summary = relabel(&args.logs, &args.pool, &config, &mut |done, _| {
-        progress.set_position(done as u64)
-    })
+    let mut on_progress = |done: usize, _: usize| progress.set_position(done as u64);
+    let summary = match args.pool_kind {
+        PoolKind::Dir => relabel(&args.logs, &args.pool, &config, &mut on_progress),
+        PoolKind::Delta => {
+            let location = args.pool.to_str().with_context(|| {
+                format!("{}: the pool location is not UTF-8", args.pool.display())
+            })?;
+            relabel_to_table(&args.logs, location, &config, &mut on_progress)
+        }
+    }
     .with_context(|| {
         format!(
             "relabelling {} into {}",
@@ -75,7 +93,10 @@ pub fn run(args: &RelabelArgs) -> Result<ExitCode> {
         summary.pool.display(),
         summary
             .revision
-            .map_or(String::new(), |r| format!(" (revision {r})")),
+            .map_or(String::new(), |r| match args.pool_kind {
+                PoolKind::Dir => format!(" (revision {r})"),
+                PoolKind::Delta => format!(" (table version {r})"),
+            }),
         if rules.is_empty() {
             "no rule fired".to_string()
         } else {

@@ -40,7 +40,9 @@ pub struct RetrainArgs {
     /// models/<family>/<version>. The candidate is published into the same family.
     #[arg(long)]
     from: PathBuf,
-    /// The relabelled pool (`unbolt relabel --pool`).
+    /// The relabelled pool (`unbolt relabel --pool`): a pool directory, or the pool's Delta
+    /// table (a path or a file:// / s3:// URL) read at its latest version, or at version N
+    /// with an `@vN` suffix (the dataset reference a model card records).
     #[arg(long)]
     pool: PathBuf,
     /// The original dataset replayed beside the pool (default: [replay] dataset, else the

@@ -4,6 +4,7 @@
 mod bench;
 mod common;
 mod corrupt;
+mod delta;
 mod demo;
 mod r#gen;
 mod kinematics;

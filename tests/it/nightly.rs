@@ -15,7 +15,7 @@ use crate::common::{kill_when, ok, path, text, unbolt};
 use crate::line::perception_models;
 
 /// A copy of a directory tree (the shared smoke model store is never modified).
-fn copy_tree(from: &Path, to: &Path) {
+pub(crate) fn copy_tree(from: &Path, to: &Path) {
     std::fs::create_dir_all(to).unwrap();
     for entry in std::fs::read_dir(from).unwrap() {
         let entry = entry.unwrap();
@@ -29,7 +29,7 @@ fn copy_tree(from: &Path, to: &Path) {
 }
 
 /// A retraining config: one epoch, a small held-out line set generated into `dir`.
-fn retrain_config(dir: &Path, network: &str) -> PathBuf {
+pub(crate) fn retrain_config(dir: &Path, network: &str) -> PathBuf {
     let gated = if network == "vision" {
         "\"position_rmse_mm\", \"orientation_rmse_deg\""
     } else {

@@ -14,7 +14,7 @@ use crate::line::perception_models;
 
 /// Runs `episodes` line episodes with a lenient sleeve (so that smoke-trained networks still
 /// get heads captured, some through force) into `out`.
-fn line_run(dir: &Path, out: &Path, seed: u64, episodes: usize) {
+pub(crate) fn line_run(dir: &Path, out: &Path, seed: u64, episodes: usize) {
     let config = dir.join(format!("line-{seed}.toml"));
     std::fs::write(
         &config,
@@ -51,7 +51,7 @@ fn relabel(logs: &Path, pool: &Path) -> String {
 }
 
 /// Every row of a pool by sample id: its labels as JSON (the images are checked by id).
-fn rows(pool: &Path) -> BTreeMap<String, String> {
+pub(crate) fn rows(pool: &Path) -> BTreeMap<String, String> {
     let mut out = BTreeMap::new();
     if let Ok(set) = SampleSet::<VisionSample>::open(pool) {
         for s in set.iter() {
