@@ -5,6 +5,10 @@ mod bench;
 mod common;
 mod corrupt;
 mod crash;
+#[cfg(feature = "delta")]
+mod delta;
+#[cfg(not(feature = "delta"))]
+mod delta_off;
 mod demo;
 mod determinism;
 mod faults;
