@@ -34,7 +34,7 @@ use unbolt_runtime::episode::read_episode;
 use unbolt_store::{Producer, sha256_hex, write_atomic};
 
 use crate::error::{Error, Result};
-use crate::extract::{Provenance, RelabelConfig, Row, extract};
+use crate::extract::{Extracted, Provenance, RelabelConfig, Row, extract};
 
 /// Name of the pool's own record.
 pub const POOL_FILE: &str = "pool.json";
@@ -76,13 +76,16 @@ pub struct PoolRecord {
 pub struct RelabelSummary {
     /// The pool.
     pub pool: PathBuf,
+    /// `dir` (the Parquet-directory pool) or `delta` (the Delta table).
+    pub pool_kind: String,
     /// Log files found.
     pub logs: usize,
     /// Of those, episodes relabelled now.
     pub relabelled: usize,
     /// Of those, episodes the pool had already consumed (or duplicates of another log).
     pub already_consumed: usize,
-    /// Bytes of the logs relabelled now.
+    /// Bytes of the logs relabelled now (Delta pool: with those whose episodes another writer
+    /// committed first).
     pub input_bytes: u64,
     /// Rows added, per rule (and the unlabelled and skipped counts).
     pub rows: BTreeMap<String, u64>,
@@ -90,8 +93,11 @@ pub struct RelabelSummary {
     pub vision_rows: usize,
     /// Force rows added.
     pub force_rows: usize,
-    /// The manifest revision that committed them (`None` when nothing was added).
+    /// The manifest revision (directory pool) or table version (Delta pool) that committed
+    /// them (`None` when nothing was added).
     pub revision: Option<u64>,
+    /// Delta pool: commits lost to another writer and retried.
+    pub commit_conflicts: usize,
     /// Wall time, seconds.
     pub wall_s: f64,
     /// The code that did it.
@@ -183,61 +189,41 @@ pub fn relabel(
         .flat_map(|f| f.source_runs.iter().cloned())
         .collect();
     consumed.extend(committed.iter().cloned());
-    let mut summary = RelabelSummary {
-        pool: pool.to_path_buf(),
-        logs: files.len(),
-        relabelled: 0,
-        already_consumed: 0,
-        input_bytes: 0,
-        rows: BTreeMap::new(),
-        vision_rows: 0,
-        force_rows: 0,
-        revision: None,
-        wall_s: 0.0,
-        producer: Producer::current(),
-    };
+    let mut summary = RelabelSummary::new(pool, files.len(), "dir");
     let mut vision: Vec<(VisionSample, String)> = Vec::new();
     let mut force: Vec<(ForceSample, String)> = Vec::new();
     let mut provenance: Vec<Provenance> = Vec::new();
     let mut new_episodes = Vec::new();
     let mut restored = false;
-    for (i, path) in files.iter().enumerate() {
-        let bytes = std::fs::read(path).map_err(|e| Error::Log {
-            path: path.clone(),
-            reason: e.to_string(),
-        })?;
-        let sha = sha256_hex(&bytes);
-        if !consumed.insert(sha.clone()) {
-            if committed.contains(&sha) && !record.episodes.contains_key(&sha) {
+    each_new_episode(
+        &files,
+        &mut consumed,
+        config,
+        &mut summary,
+        progress,
+        &mut |path, sha| {
+            if committed.contains(sha) && !record.episodes.contains_key(sha) {
                 // Its rows were committed by a relabel killed before it wrote `pool.json`:
                 // the entry is made again from the same extraction (the rows are not).
-                let extracted = extract(path, &sha, &read_episode(path)?, config)?;
+                let extracted = extract(path, sha, &read_episode(path)?, config)?;
                 record
                     .episodes
-                    .insert(sha.clone(), consumed_entry(path, &sha, extracted.counts));
+                    .insert(sha.to_string(), consumed_entry(path, sha, extracted.counts));
                 restored = true;
             }
-            summary.already_consumed += 1;
-            progress(i + 1, files.len());
-            continue;
-        }
-        let episode = read_episode(path)?;
-        let extracted = extract(path, &sha, &episode, config)?;
-        summary.relabelled += 1;
-        summary.input_bytes += bytes.len() as u64;
-        for (rule, n) in &extracted.counts {
-            *summary.rows.entry(rule.clone()).or_insert(0) += n;
-        }
-        for row in extracted.rows {
-            provenance.push(row.provenance().clone());
-            match row {
-                Row::Vision(s, _) => vision.push((*s, sha.clone())),
-                Row::Force(s, _) => force.push((*s, sha.clone())),
+            Ok(())
+        },
+        &mut |path, sha, extracted| {
+            for row in extracted.rows {
+                provenance.push(row.provenance().clone());
+                match row {
+                    Row::Vision(s, _) => vision.push((*s, sha.to_string())),
+                    Row::Force(s, _) => force.push((*s, sha.to_string())),
+                }
             }
-        }
-        new_episodes.push(consumed_entry(path, &sha, extracted.counts));
-        progress(i + 1, files.len());
-    }
+            new_episodes.push(consumed_entry(path, sha, extracted.counts));
+        },
+    )?;
     summary.vision_rows = vision.len();
     summary.force_rows = force.len();
     if !provenance.is_empty() {
@@ -268,7 +254,11 @@ pub fn relabel(
 }
 
 /// `pool.json`'s entry of the episode logged at `path`.
-fn consumed_entry(path: &Path, sha: &str, rows: BTreeMap<String, u64>) -> ConsumedEpisode {
+pub(crate) fn consumed_entry(
+    path: &Path,
+    sha: &str,
+    rows: BTreeMap<String, u64>,
+) -> ConsumedEpisode {
     let name = |p: Option<&std::ffi::OsStr>| {
         p.map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default()
@@ -279,6 +269,64 @@ fn consumed_entry(path: &Path, sha: &str, rows: BTreeMap<String, u64>) -> Consum
         file: name(path.file_name()),
         rows,
     }
+}
+
+impl RelabelSummary {
+    /// An empty summary of a relabel of `logs` log files into `pool`.
+    pub(crate) fn new(pool: &Path, logs: usize, pool_kind: &'static str) -> Self {
+        Self {
+            pool: pool.to_path_buf(),
+            pool_kind: pool_kind.to_string(),
+            logs,
+            relabelled: 0,
+            already_consumed: 0,
+            input_bytes: 0,
+            rows: BTreeMap::new(),
+            vision_rows: 0,
+            force_rows: 0,
+            revision: None,
+            commit_conflicts: 0,
+            wall_s: 0.0,
+            producer: Producer::current(),
+        }
+    }
+}
+
+/// Reads each log of `files` and counts it in `summary`: one whose SHA-256 is already in
+/// `consumed` goes to `seen(path, sha)`; any other is added to `consumed`, relabelled and
+/// handed to `each(path, sha, rows)`.
+pub(crate) fn each_new_episode(
+    files: &[PathBuf],
+    consumed: &mut BTreeSet<String>,
+    config: &RelabelConfig,
+    summary: &mut RelabelSummary,
+    progress: &mut dyn FnMut(usize, usize),
+    seen: &mut dyn FnMut(&Path, &str) -> Result<()>,
+    each: &mut dyn FnMut(&Path, &str, Extracted),
+) -> Result<()> {
+    for (i, path) in files.iter().enumerate() {
+        let bytes = std::fs::read(path).map_err(|e| Error::Log {
+            path: path.clone(),
+            reason: e.to_string(),
+        })?;
+        let sha = sha256_hex(&bytes);
+        if !consumed.insert(sha.clone()) {
+            seen(path, &sha)?;
+            summary.already_consumed += 1;
+            progress(i + 1, files.len());
+            continue;
+        }
+        let episode = read_episode(path)?;
+        let extracted = extract(path, &sha, &episode, config)?;
+        summary.relabelled += 1;
+        summary.input_bytes += bytes.len() as u64;
+        for (rule, n) in &extracted.counts {
+            *summary.rows.entry(rule.clone()).or_insert(0) += n;
+        }
+        each(path, &sha, extracted);
+        progress(i + 1, files.len());
+    }
+    Ok(())
 }
 
 /// Writes rows as dataset files of at most [`ROWS_PER_FILE`], each naming the episodes its
