@@ -693,3 +693,69 @@ fn a_family_settings_file_overrides_the_preset_and_a_typo_is_named() {
     assert_eq!(s["troubles"]["obstacles"], 0.3);
     assert_eq!(s["unavailable"], serde_json::json!(["sau"]));
 }
+
+#[test]
+fn a_retreat_of_the_multi_robot_family_moves_the_arm_and_eq_14_measures_what_was_sent() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("rusted.toml");
+    // Every screw rusted: the SAU cuts each, retreats, and the MAU removes it.
+    std::fs::write(
+        &config,
+        "screws = [2, 2]\n[troubles]\nrusted = 1.0\n[cell]\nreadings = \"paper_precision\"\n",
+    )
+    .unwrap();
+    let out = dir.path().join("rusted");
+    ok(&unbolt(&[
+        "run",
+        "--scenario",
+        "rusted",
+        "--config",
+        path(&config),
+        "--models",
+        path(perception_models()),
+        "--episodes",
+        "2",
+        "--out",
+        path(&out),
+    ]));
+    check_motions(&out, 2, "closed_form");
+    let mut retreats = 0;
+    for record in records(&out, 2) {
+        let m = &record.messages;
+        for (k, c) in m
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| c.topic == "/world/commands" && c.data["action"]["kind"] == "retreat")
+        {
+            let robot = c.data["action"]["robot"].as_str().unwrap();
+            // The retreat's configuration was sent (verified) before the next command, and
+            // the robot's tool on /tf is where that configuration's FK puts it.
+            let rest = &m[k + 1..];
+            let next = rest
+                .iter()
+                .position(|n| n.topic == "/world/commands")
+                .unwrap_or(rest.len());
+            let motion = rest[..next]
+                .iter()
+                .find(|n| n.topic == "/cell/motion" && n.data["robot"] == robot);
+            let Some(motion) = motion else {
+                // Already far enough: nothing to send.
+                continue;
+            };
+            assert_eq!(motion.data["executed"], true, "{}", motion.data);
+            retreats += 1;
+        }
+        // The monitor's eq. 14 checks (rule 18) ran on those positions and none failed.
+        let mut checked = 0;
+        for r in record.topic("/world/rule_checks") {
+            for rule in r.data["rules"].as_array().unwrap() {
+                if rule["rule"] == 18 {
+                    checked += rule["checked"].as_u64().unwrap();
+                    assert_eq!(rule["violated"], 0, "{rule}");
+                }
+            }
+        }
+        assert!(checked >= 1);
+    }
+    assert!(retreats >= 2, "{retreats} retreats sent");
+}

@@ -1232,11 +1232,52 @@ fn boxed(e: Error) -> Box<dyn std::error::Error + Send + Sync> {
     Box::new(e)
 }
 
+impl PerceivedCell<'_> {
+    /// The scripted world's observation with the robots' positions made live: each tool
+    /// where its last executed configuration put it and each screw where the cell laid it
+    /// out, both in the pack frame the robots share, so that the monitor's eq. 14 checks
+    /// (rule 18) measure the configurations that were sent.
+    fn live(&self, mut observation: Observation) -> Observation {
+        let shared = self.shared.borrow();
+        for robot in &mut observation.robots {
+            if let Some(p) = shared.reach.tool_in_pack(&robot.robot) {
+                robot.ee_in_world = p;
+            }
+        }
+        for (screw, at) in &mut observation.targets {
+            if let Some(p) = shared.reach.screw_in_pack(screw) {
+                *at = p;
+            }
+        }
+        observation
+    }
+
+    /// A coordination segment's retreat, executed: the robot's tool is moved clear of the
+    /// screw the next robot works on (solved and verified like every target, logged on
+    /// `/cell/motion`); the scripted world has moved it aside symbolically already.
+    fn retreat(&mut self, robot: &str, away_from: &str, clearance_m: f64) -> Result<()> {
+        let planned = {
+            let mut shared = self.shared.borrow_mut();
+            match shared.reach.screw_in_pack(away_from) {
+                Some(at) if shared.reach.moves(robot) => {
+                    shared.reach.retreat(robot, at, clearance_m)?
+                }
+                _ => None,
+            }
+        };
+        if let Some(p) = planned {
+            self.emit(MOTION, 0, p.message(away_from, Stage::Aim, p.verified));
+        }
+        Ok(())
+    }
+}
+
 impl StateSource for PerceivedCell<'_> {
     fn observe(
         &mut self,
     ) -> std::result::Result<Observation, Box<dyn std::error::Error + Send + Sync>> {
-        self.inner.observe()
+        let observation = self.inner.observe()?;
+        Ok(self.live(observation))
     }
 
     fn execute(
@@ -1259,9 +1300,20 @@ impl StateSource for PerceivedCell<'_> {
         // The scripted world decides what the symbolic preconditions allow; the physics
         // then corrects what the primitive really did.
         self.inner.execute(command)?;
-        if let Command::Primitive { step, .. } = command {
-            self.primitive(&step.step).map_err(boxed)?;
+        match command {
+            Command::Primitive { step, .. } => self.primitive(&step.step).map_err(boxed)?,
+            Command::Coordinate {
+                action:
+                    unbolt_world::CoordinationAction::Retreat {
+                        robot,
+                        away_from: Some(screw),
+                        clearance_m,
+                    },
+                ..
+            } => self.retreat(robot, screw, *clearance_m).map_err(boxed)?,
+            _ => {}
         }
-        self.inner.observe()
+        let observation = self.inner.observe()?;
+        Ok(self.live(observation))
     }
 }

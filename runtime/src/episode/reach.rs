@@ -26,8 +26,8 @@ use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 use unbolt_cards::kinn::{PackScene, evaluate_closed_form, refine_options, search_dc_base};
 use unbolt_kinematics::{
-    Pose, Robot, Tolerance, VerifyOptions, WorkCell, base_clearance, pose_from_xyz_rpy, verify,
-    xyz_rpy,
+    Pose, Robot, SAU_PEDESTAL_M, SAU_PEDESTAL_SIZE_M, Tolerance, VerifyOptions, WorkCell,
+    base_clearance, pose_from_xyz_rpy, verify, xyz_rpy,
 };
 use unbolt_store::seed::{of_text, stream, unit_f64};
 
@@ -130,6 +130,9 @@ pub fn sau_default_scene() -> PackScene {
         ..PackScene::default()
     }
 }
+
+/// Name of the SAU's pedestal among the MAU's obstacles.
+pub const SAU_PEDESTAL_OBSTACLE: &str = "sau_pedestal";
 
 /// Height of a screw head above the pack's top, metres.
 const HEAD_HEIGHT_M: f64 = 0.01;
@@ -235,7 +238,33 @@ struct Arm {
     kinn: Option<Rc<KinnNet>>,
     /// The MAU's base now (`None` for the SAU).
     base: Option<[f64; 3]>,
+    /// Where the tool is (the arm's world frame): the FK of the last configuration executed,
+    /// or, before any, over the base at [`HOME_TOOL_HEIGHT_M`].
+    tool: [f64; 3],
 }
+
+impl Arm {
+    /// A point of the arm's world frame in the pack frame: x, y from the pack's centre, z from
+    /// its top (the frame both robots' scenes share).
+    fn to_pack(&self, p: [f64; 3]) -> [f64; 3] {
+        let [cx, cy] = self.scene.pack_center_m;
+        [p[0] - cx, p[1] - cy, p[2] - self.scene.pack_height_m]
+    }
+
+    /// A point of the pack frame in the arm's world frame.
+    fn from_pack(&self, p: [f64; 3]) -> [f64; 3] {
+        let [cx, cy] = self.scene.pack_center_m;
+        [p[0] + cx, p[1] + cy, p[2] + self.scene.pack_height_m]
+    }
+}
+
+/// Height above the floor at which a robot that has not moved yet holds its tool, folded
+/// over its base (m).
+pub const HOME_TOOL_HEIGHT_M: f64 = 1.0;
+
+/// Heights over the screw a retreating tool tries, lowest first (m); the last is the
+/// clearance itself, straight over the screw.
+const RETREAT_LIFTS_M: [f64; 3] = [0.10, 0.20, 0.30];
 
 /// The cell's kinematic side: the screws' nominal poses and both robots' solvers.
 pub struct Reach {
@@ -274,6 +303,27 @@ impl Reach {
         let robot_of = |net: &Option<Rc<KinnNet>>, default: Robot| {
             net.as_ref().map_or(default, |n| n.solver().robot().clone())
         };
+        // The SAU's pedestal stands in the MAU's work cell: at the SAU's world origin, which
+        // is the pack frame's −(SAU pack centre), so in the MAU's world frame at its pack
+        // centre minus the SAU's. Its chassis, arm and tool keep their clearances from it.
+        let mut mau_cell = mau_scene.work_cell();
+        let pedestal = [
+            mau_scene.pack_center_m[0] - sau_scene.pack_center_m[0],
+            mau_scene.pack_center_m[1] - sau_scene.pack_center_m[1],
+        ];
+        mau_cell
+            .obstacles
+            .push(unbolt_kinematics::Obstacle::upright_box(
+                SAU_PEDESTAL_OBSTACLE,
+                [pedestal[0], pedestal[1], SAU_PEDESTAL_M / 2.0],
+                [
+                    SAU_PEDESTAL_SIZE_M[0],
+                    SAU_PEDESTAL_SIZE_M[1],
+                    SAU_PEDESTAL_M,
+                ],
+                0.0,
+            ));
+        let park = config.mau_park;
         let arms = vec![
             Arm {
                 name: unbolt_world::SAU.to_string(),
@@ -282,14 +332,16 @@ impl Reach {
                 scene: sau_scene,
                 kinn: sau,
                 base: None,
+                tool: [0.0, 0.0, HOME_TOOL_HEIGHT_M],
             },
             Arm {
                 name: unbolt_world::MAU.to_string(),
                 robot: robot_of(&mau, mau_scene.robot()),
-                cell: mau_scene.work_cell(),
+                cell: mau_cell,
                 scene: mau_scene,
                 kinn: mau,
-                base: Some(config.mau_park),
+                base: Some(park),
+                tool: [park[0], park[1], HOME_TOOL_HEIGHT_M],
             },
         ];
         let layout = layout(&arms, screws.len())?;
@@ -351,10 +403,15 @@ impl Reach {
             let outcome = match arm.base {
                 None => evaluate_closed_form(&arm.robot, &arm.cell, target, None),
                 Some(_) => {
-                    let seed = beside_pack(&arm.scene, target);
-                    search_dc_base(&arm.robot, &arm.cell, target, seed).unwrap_or_else(|| {
-                        evaluate_closed_form(&arm.robot, &arm.cell, target, Some(seed))
-                    })
+                    // Beside the pack's nearest side first; a side another obstacle blocks
+                    // (the SAU's pedestal) gives way to the next.
+                    let seeds = beside_pack(&arm.scene, target);
+                    seeds
+                        .iter()
+                        .find_map(|&seed| search_dc_base(&arm.robot, &arm.cell, target, seed))
+                        .unwrap_or_else(|| {
+                            evaluate_closed_form(&arm.robot, &arm.cell, target, Some(seeds[0]))
+                        })
                 }
             };
             outcome.config
@@ -471,7 +528,98 @@ impl Reach {
         if arm.base.is_some() {
             arm.base = Some([planned.config[6], planned.config[7], planned.config[8]]);
         }
+        let t = arm.robot.fk_unchecked(&planned.config).translation.vector;
+        arm.tool = [t.x, t.y, t.z];
         Ok(())
+    }
+
+    /// Where `robot`'s tool is, in the pack frame (x, y from the pack's centre, z from its
+    /// top): the frame in which the two robots' positions are compared (eq. 14).
+    pub fn tool_in_pack(&self, robot: &str) -> Option<[f64; 3]> {
+        let arm = self.arms.iter().find(|a| a.name == robot)?;
+        Some(arm.to_pack(arm.tool))
+    }
+
+    /// Where `screw`'s head is, in the pack frame.
+    pub fn screw_in_pack(&self, screw: &str) -> Option<[f64; 3]> {
+        let &(_, [x, y, _]) = self.screws.iter().find(|(n, _)| n == screw)?;
+        Some([x, y, HEAD_HEIGHT_M])
+    }
+
+    /// Moves `robot`'s tool at least `clearance_m` from `away_from` (pack frame) when it is
+    /// nearer: to a point that far from it — toward the robot's base, then to either side,
+    /// then beyond it, lifted by each of [`RETREAT_LIFTS_M`] in turn, and at last straight
+    /// over it — that is as far from every other robot's tool, tool down; the first that is
+    /// solved and verified like any target is sent. `None` when the tool is far enough
+    /// already; when no point passes, the last plan is returned unsent (and none when no
+    /// point keeps clear of the other robots).
+    pub fn retreat(
+        &mut self,
+        robot: &str,
+        away_from: [f64; 3],
+        clearance_m: f64,
+    ) -> Result<Option<Planned>> {
+        let arm =
+            self.arms.iter().find(|a| a.name == robot).ok_or_else(|| {
+                setting("robot", format!("`{robot}` is not a robot of this cell"))
+            })?;
+        let now = arm.to_pack(arm.tool);
+        let distance = |a: [f64; 3], b: [f64; 3]| {
+            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+        };
+        if distance(now, away_from) >= clearance_m {
+            return Ok(None);
+        }
+        let home = arm.to_pack(match arm.base {
+            Some([x, y, _]) => [x, y, 0.0],
+            None => [0.0, 0.0, 0.0],
+        });
+        let (dx, dy) = (home[0] - away_from[0], home[1] - away_from[1]);
+        let d = dx.hypot(dy).max(1e-9);
+        let (ux, uy) = (dx / d, dy / d);
+        // A millimetre beyond the clearance, so that the solver's tolerance cannot leave the
+        // tool short of it.
+        let reach = clearance_m + 1e-3;
+        // The other robots' tools: the point must keep as clear of them (eq. 14).
+        let others: Vec<[f64; 3]> = self
+            .arms
+            .iter()
+            .filter(|a| a.name != robot)
+            .map(|a| a.to_pack(a.tool))
+            .collect();
+        // Toward the robot's base first, then to either side, then beyond the screw.
+        let directions = [(ux, uy), (-uy, ux), (uy, -ux), (-ux, -uy)];
+        let points: Vec<[f64; 3]> = directions
+            .iter()
+            .flat_map(|&(ex, ey)| {
+                RETREAT_LIFTS_M.iter().map(move |&lift| {
+                    let h = (reach * reach - lift * lift).max(0.0).sqrt();
+                    [
+                        away_from[0] + ex * h,
+                        away_from[1] + ey * h,
+                        away_from[2] + lift,
+                    ]
+                })
+            })
+            .chain(std::iter::once([
+                away_from[0],
+                away_from[1],
+                away_from[2] + reach,
+            ]))
+            .filter(|p| others.iter().all(|o| distance(*p, *o) >= reach))
+            .map(|p| arm.from_pack(p))
+            .collect();
+        let mut last = None;
+        for p in points {
+            let target = pose_from_xyz_rpy([p[0], p[1], p[2], std::f64::consts::PI, 0.0, 0.0]);
+            let planned = self.plan(robot, &target)?;
+            if planned.verified {
+                self.execute(&planned)?;
+                return Ok(Some(planned));
+            }
+            last = Some(planned);
+        }
+        Ok(last)
     }
 }
 
@@ -511,24 +659,31 @@ fn layout(arms: &[Arm], n: usize) -> Result<Vec<[f64; 2]>> {
         .collect())
 }
 
-/// A base for the exact solver to search from: beside the pack edge nearest the target,
-/// facing it, a chassis length away.
-fn beside_pack(scene: &PackScene, target: &Pose) -> [f64; 3] {
+/// Bases for the exact solver to search from, one beside each pack edge (facing it, a
+/// chassis length away), the edge nearest the target first.
+fn beside_pack(scene: &PackScene, target: &Pose) -> [[f64; 3]; 4] {
     let t = target.translation.vector;
     let [cx, cy] = scene.pack_center_m;
     let [hx, hy] = [scene.pack_size_m[0] / 2.0, scene.pack_size_m[1] / 2.0];
     let (dx, dy) = (t.x - cx, t.y - cy);
     let away = scene.pack_clearance_m + 0.75;
-    if dx.abs() / hx >= dy.abs() / hy {
-        let s = dx.signum();
+    let x_side = |s: f64| {
         [
             cx + s * (hx + away),
             t.y,
             if s > 0.0 { std::f64::consts::PI } else { 0.0 },
         ]
+    };
+    let y_side = |s: f64| [t.x, cy + s * (hy + away), -s * std::f64::consts::FRAC_PI_2];
+    let (sx, sy) = (
+        if dx < 0.0 { -1.0 } else { 1.0 },
+        if dy < 0.0 { -1.0 } else { 1.0 },
+    );
+    // Nearest side (relative to the pack's half-sizes) first, its opposite last.
+    if dx.abs() / hx >= dy.abs() / hy {
+        [x_side(sx), y_side(sy), y_side(-sy), x_side(-sx)]
     } else {
-        let s = dy.signum();
-        [t.x, cy + s * (hy + away), -s * std::f64::consts::FRAC_PI_2]
+        [y_side(sy), x_side(sx), x_side(-sx), y_side(-sy)]
     }
 }
 
@@ -588,10 +743,23 @@ fn base_route(arm: &Arm, from: [f64; 3], to: [f64; 3], step: f64) -> Option<(Vec
     let s = &arm.scene;
     let [cx, cy] = s.pack_center_m;
     let footprint = arm.robot.base()?.footprint_m;
-    let radius = s.pack_size_m[0].hypot(s.pack_size_m[1]) / 2.0
-        + s.pack_clearance_m
-        + footprint[0].hypot(footprint[1]) / 2.0
-        + 0.05;
+    // The ring clears every obstacle of the cell (the pack, the SAU's pedestal): its radius
+    // is the farthest obstacle's reach from the pack centre plus the chassis' clearance and
+    // half-diagonal.
+    let reach = arm
+        .cell
+        .obstacles
+        .iter()
+        .map(|o| match o.shape {
+            unbolt_kinematics::Shape::Box {
+                center_m, size_m, ..
+            } => (center_m[0] - cx).hypot(center_m[1] - cy) + size_m[0].hypot(size_m[1]) / 2.0,
+            unbolt_kinematics::Shape::Sphere { center_m, radius_m } => {
+                (center_m[0] - cx).hypot(center_m[1] - cy) + radius_m
+            }
+        })
+        .fold(s.pack_size_m[0].hypot(s.pack_size_m[1]) / 2.0, f64::max);
+    let radius = reach + s.pack_clearance_m + footprint[0].hypot(footprint[1]) / 2.0 + 0.05;
     const RING: usize = 12;
     let ring: Vec<[f64; 3]> = (0..RING)
         .map(|k| {
@@ -738,5 +906,111 @@ mod tests {
         let c = Reach::new(&ReachConfig::default(), None, None, &names(5), 4).unwrap();
         assert_eq!(a.screws, b.screws);
         assert_ne!(a.screws, c.screws);
+    }
+
+    #[test]
+    fn the_sau_pedestal_is_an_obstacle_of_the_mau() {
+        let mut reach = Reach::new(&ReachConfig::default(), None, None, &names(24), 7).unwrap();
+        let mau = reach
+            .arms
+            .iter()
+            .find(|a| a.name == unbolt_world::MAU)
+            .unwrap();
+        let pedestal = mau
+            .cell
+            .obstacles
+            .iter()
+            .find(|o| o.name == SAU_PEDESTAL_OBSTACLE)
+            .expect("the pedestal among the MAU's obstacles");
+        // In the pack frame the pedestal stands where the SAU's base is.
+        let unbolt_kinematics::Shape::Box { center_m, .. } = pedestal.shape else {
+            panic!("a box");
+        };
+        let sau_base = reach.tool_in_pack(unbolt_world::SAU).unwrap();
+        let at = mau.to_pack(center_m);
+        assert!((at[0] - sau_base[0]).abs() < 1e-9 && (at[1] - sau_base[1]).abs() < 1e-9);
+        // Every screw is still reached, and no MAU base path comes within the chassis'
+        // clearance of the pedestal.
+        let alone = WorkCell {
+            obstacles: vec![pedestal.clone()],
+            ..mau.cell.clone()
+        };
+        for i in 1..=24 {
+            let target = reach
+                .target(
+                    unbolt_world::MAU,
+                    &format!("s{i}"),
+                    [0.0; 4],
+                    Stage::Contact,
+                )
+                .unwrap();
+            let planned = reach.plan(unbolt_world::MAU, &target).unwrap();
+            assert!(planned.verified, "{}", planned.detail());
+            let mau = reach
+                .arms
+                .iter()
+                .find(|a| a.name == unbolt_world::MAU)
+                .unwrap();
+            for &b in &planned.base_path {
+                let c = base_clearance(&mau.robot, b, &target, &alone).unwrap();
+                assert!(
+                    c.obstacle_m >= alone.base_clearance_m,
+                    "{b:?}: {}",
+                    c.obstacle_m
+                );
+            }
+            reach.execute(&planned).unwrap();
+        }
+        // A chassis parked on the pedestal is refused.
+        let target = reach
+            .target(unbolt_world::MAU, "s1", [0.0; 4], Stage::Aim)
+            .unwrap();
+        let mut planned = reach.plan(unbolt_world::MAU, &target).unwrap();
+        let mau = reach
+            .arms
+            .iter()
+            .find(|a| a.name == unbolt_world::MAU)
+            .unwrap();
+        planned.config[6] = center_m[0];
+        planned.config[7] = center_m[1];
+        let v = verify(
+            &mau.robot,
+            &planned.config,
+            &target,
+            &VerifyOptions::new(Tolerance::EXACT, alone.clone()),
+        );
+        assert!(!v.passed());
+    }
+
+    #[test]
+    fn a_retreat_moves_the_tool_clear_of_the_screw_and_is_verified() {
+        let mut reach = Reach::new(&ReachConfig::default(), None, None, &names(6), 1).unwrap();
+        for robot in [unbolt_world::SAU, unbolt_world::MAU] {
+            for i in 1..=6 {
+                let screw = format!("s{i}");
+                let target = reach
+                    .target(robot, &screw, [0.0; 4], Stage::Contact)
+                    .unwrap();
+                let planned = reach.plan(robot, &target).unwrap();
+                reach.execute(&planned).unwrap();
+                let at = reach.screw_in_pack(&screw).unwrap();
+                let near = reach.tool_in_pack(robot).unwrap();
+                let d = |p: [f64; 3]| {
+                    ((p[0] - at[0]).powi(2) + (p[1] - at[1]).powi(2) + (p[2] - at[2]).powi(2))
+                        .sqrt()
+                };
+                // The tool is on the head (its TCP a head height over the pack's top).
+                assert!(d(near) < 1e-3, "{robot} {screw}: {near:?} vs {at:?}");
+                let executed = reach.counts().executed;
+                let retreat = reach.retreat(robot, at, 0.40).unwrap().expect("a retreat");
+                assert!(retreat.verified, "{robot} {screw}: {}", retreat.detail());
+                assert_eq!(reach.counts().executed, executed + 1);
+                let away = reach.tool_in_pack(robot).unwrap();
+                assert!(d(away) >= 0.40, "{robot} {screw}: {}", d(away));
+                // Far enough already: nothing moves.
+                assert!(reach.retreat(robot, at, 0.40).unwrap().is_none());
+            }
+        }
+        assert_eq!(reach.counts().executed_unverified, 0);
     }
 }
