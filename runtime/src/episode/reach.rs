@@ -246,13 +246,13 @@ struct Arm {
 impl Arm {
     /// A point of the arm's world frame in the pack frame: x, y from the pack's centre, z from
     /// its top (the frame both robots' scenes share).
-    fn to_pack(&self, p: [f64; 3]) -> [f64; 3] {
+    fn world_to_pack(&self, p: [f64; 3]) -> [f64; 3] {
         let [cx, cy] = self.scene.pack_center_m;
         [p[0] - cx, p[1] - cy, p[2] - self.scene.pack_height_m]
     }
 
     /// A point of the pack frame in the arm's world frame.
-    fn from_pack(&self, p: [f64; 3]) -> [f64; 3] {
+    fn pack_to_world(&self, p: [f64; 3]) -> [f64; 3] {
         let [cx, cy] = self.scene.pack_center_m;
         [p[0] + cx, p[1] + cy, p[2] + self.scene.pack_height_m]
     }
@@ -537,7 +537,7 @@ impl Reach {
     /// top): the frame in which the two robots' positions are compared (eq. 14).
     pub fn tool_in_pack(&self, robot: &str) -> Option<[f64; 3]> {
         let arm = self.arms.iter().find(|a| a.name == robot)?;
-        Some(arm.to_pack(arm.tool))
+        Some(arm.world_to_pack(arm.tool))
     }
 
     /// Where `screw`'s head is, in the pack frame.
@@ -563,14 +563,14 @@ impl Reach {
             self.arms.iter().find(|a| a.name == robot).ok_or_else(|| {
                 setting("robot", format!("`{robot}` is not a robot of this cell"))
             })?;
-        let now = arm.to_pack(arm.tool);
+        let now = arm.world_to_pack(arm.tool);
         let distance = |a: [f64; 3], b: [f64; 3]| {
             ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
         };
         if distance(now, away_from) >= clearance_m {
             return Ok(None);
         }
-        let home = arm.to_pack(match arm.base {
+        let home = arm.world_to_pack(match arm.base {
             Some([x, y, _]) => [x, y, 0.0],
             None => [0.0, 0.0, 0.0],
         });
@@ -585,7 +585,7 @@ impl Reach {
             .arms
             .iter()
             .filter(|a| a.name != robot)
-            .map(|a| a.to_pack(a.tool))
+            .map(|a| a.world_to_pack(a.tool))
             .collect();
         // Toward the robot's base first, then to either side, then beyond the screw.
         let directions = [(ux, uy), (-uy, ux), (uy, -ux), (-ux, -uy)];
@@ -607,7 +607,7 @@ impl Reach {
                 away_from[2] + reach,
             ]))
             .filter(|p| others.iter().all(|o| distance(*p, *o) >= reach))
-            .map(|p| arm.from_pack(p))
+            .map(|p| arm.pack_to_world(p))
             .collect();
         let mut last = None;
         for p in points {
@@ -927,7 +927,7 @@ mod tests {
             panic!("a box");
         };
         let sau_base = reach.tool_in_pack(unbolt_world::SAU).unwrap();
-        let at = mau.to_pack(center_m);
+        let at = mau.world_to_pack(center_m);
         assert!((at[0] - sau_base[0]).abs() < 1e-9 && (at[1] - sau_base[1]).abs() < 1e-9);
         // Every screw is still reached, and no MAU base path comes within the chassis'
         // clearance of the pedestal.
