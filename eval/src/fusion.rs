@@ -73,12 +73,15 @@ pub fn fusion_markdown(rows: &[FusionRow], how: &str) -> String {
             .find(|r| r.mode == m)
             .map(FusionRow::success_pct)
     };
+    let margin = |key: &str| paper_value(key).map_or("—".to_string(), |v| format!("{v:+.2}"));
     if let (Some(v), Some(f), Some(b)) = (get("vision"), get("force"), get("fused")) {
         md.push_str(&format!(
-            "\nFusion against vision alone: {:+.2} points (paper +9.29); against force alone: \
-             {:+.2} points (paper +11.17).\n",
+            "\nFusion against vision alone: {:+.2} points (paper {}); against force alone: \
+             {:+.2} points (paper {}).\n",
             b - v,
-            b - f
+            margin("c4.fused_over_vision"),
+            b - f,
+            margin("c4.fused_over_force"),
         ));
     }
     md

@@ -11,7 +11,7 @@ pub struct PaperNumber {
     pub source: &'static str,
     /// The value, in `unit`.
     pub value: f64,
-    /// `%`, `ms`, `mm`, `deg`, `replans/task`, `tasks`, `rules`.
+    /// `%`, `points` (percentage points), `ms`, `mm`, `deg`, `replans/task`, `tasks`, `rules`.
     pub unit: &'static str,
     /// The paper's own words where the number's scope is not a table cell, verbatim.
     pub wording: Option<&'static str>,
@@ -172,6 +172,24 @@ pub const PAPER: &[PaperNumber] = &[
     n("c4.vision", "Table C.4", 72.39, "%"),
     n("c4.force", "Table C.4", 70.51, "%"),
     n("c4.fused", "Table C.4", 81.68, "%"),
+    qn(
+        "c4.fused_over_vision",
+        "Appendix C.1",
+        9.29,
+        "points",
+        "vision-force fusion improves the initial task success rate by +9.29% compared to \
+         vision-only perception and +11.17% compared to force-only perception",
+        "the difference of Table C.4's fused and vision-only success rates",
+    ),
+    qn(
+        "c4.fused_over_force",
+        "Appendix C.1",
+        11.17,
+        "points",
+        "vision-force fusion improves the initial task success rate by +9.29% compared to \
+         vision-only perception and +11.17% compared to force-only perception",
+        "the difference of Table C.4's fused and force-only success rates",
+    ),
     // === Table C.5: vision pose error under incremental training ===
     n("c5.1000.pos_rmse", "Table C.5", 8.78, "mm"),
     n("c5.1000.pos_mae", "Table C.5", 7.34, "mm"),
@@ -263,7 +281,17 @@ mod tests {
         assert_eq!(before, keys.len(), "a key appears twice");
         for p in PAPER {
             assert!(
-                ["%", "ms", "mm", "deg", "replans/task", "tasks", "rules"].contains(&p.unit),
+                [
+                    "%",
+                    "points",
+                    "ms",
+                    "mm",
+                    "deg",
+                    "replans/task",
+                    "tasks",
+                    "rules"
+                ]
+                .contains(&p.unit),
                 "{}: unit {}",
                 p.key,
                 p.unit
@@ -275,5 +303,16 @@ mod tests {
         assert_eq!(paper_value("c5.5000.pos_rmse"), Some(1.19));
         assert_eq!(paper_value("table3.iter3.replans"), Some(1.128));
         assert_eq!(paper_value("fig8.kinn.9dof-dc.success"), None);
+        // The fusion margins are the differences of Table C.4's rows.
+        for (margin, alone) in [
+            ("c4.fused_over_vision", "c4.vision"),
+            ("c4.fused_over_force", "c4.force"),
+        ] {
+            let difference = paper_value("c4.fused").unwrap() - paper_value(alone).unwrap();
+            assert!(
+                (paper_value(margin).unwrap() - difference).abs() < 1e-9,
+                "{margin}"
+            );
+        }
     }
 }

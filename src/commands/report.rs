@@ -11,12 +11,14 @@ use unbolt_eval::{Artefact, ReportOptions, build_index, write_index};
 /// Arguments of `unbolt report`.
 ///
 /// Reads fig8.json and fig8-*.json (`unbolt bench kinn`), planning.json (`unbolt eval
-/// planning`; astar_compare.json from world/scripts/astar_compare.py when present), c5.json
-/// and c6.json (`unbolt eval predicates`), ik_compare.json (`cargo bench -p unbolt-kinematics
-/// --bench ik_compare`) and demo.json (`unbolt demo`); writes index.md, index.json and
-/// plots/*.png. Recomputes nothing: a missing input is listed with the command that writes
-/// it. Inputs written by different code versions (their `producer` stamps differ, or one has
-/// none) are refused unless --allow-mixed. The same inputs give byte-identical output.
+/// planning`; astar_compare.json from world/scripts/astar_compare.py when present),
+/// table3.json (`unbolt eval continual`), deployment.json (`unbolt eval deployment`), c4.json
+/// (`unbolt eval fusion`), c5.json and c6.json (`unbolt eval predicates`), ik_compare.json
+/// (`cargo bench -p unbolt-kinematics --bench ik_compare`) and demo.json (`unbolt demo`);
+/// writes index.md, index.json and plots/*.png. Recomputes nothing: a missing input is
+/// listed with the command that writes it. Inputs written by different code versions (their
+/// `producer` stamps differ, or one has none) are refused unless --allow-mixed. The same
+/// inputs give byte-identical output.
 #[derive(Debug, Args)]
 pub struct ReportArgs {
     /// Directory of the index and its plots.

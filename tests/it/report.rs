@@ -53,13 +53,21 @@ fn report_writes_the_index_and_plots_and_refuses_mixed_versions() {
     for heading in [
         "## Fig. 8",
         "## Table 2",
+        "## Table 3",
+        "## §5.4",
         "## Appendix B",
+        "## Table C.4",
         "## Table C.5",
         "## Table C.6",
     ] {
         assert!(md.contains(heading), "{heading} missing:\n{md}");
     }
-    assert_eq!(first.len(), 2 + 9, "index.md, index.json and nine plots");
+    assert_eq!(
+        first.len(),
+        2 + 13,
+        "index.md, index.json and thirteen plots"
+    );
+    assert!(!md.contains("No data"), "{md}");
     for (name, _) in &first[2..] {
         assert!(
             md.contains(&format!("](plots/{name})")),

@@ -114,16 +114,6 @@ fn source(file: &str, command: &'static str) -> Source {
     }
 }
 
-/// The commands whose reports an artefact will read once they exist.
-pub(crate) fn planned(artefact: Artefact) -> Option<(&'static str, &'static str)> {
-    match artefact {
-        Artefact::Table3 => Some(("unbolt eval continual", "table3.json")),
-        Artefact::Deploy => Some(("unbolt run", "deployment.json")),
-        Artefact::C4 => Some(("unbolt eval fusion", "c4.json")),
-        _ => None,
-    }
-}
-
 /// The inputs of `artefact` in `dir`: the files it reads, the first one required. Fig. 8
 /// reads `fig8.json` and every `fig8-*.json` (other benchmark configs), in name order.
 pub(crate) fn sources(artefact: Artefact, dir: &Path) -> Vec<Source> {
@@ -163,7 +153,12 @@ pub(crate) fn sources(artefact: Artefact, dir: &Path) -> Vec<Source> {
             "cargo bench -p unbolt-kinematics --bench ik_compare",
         )],
         Artefact::Demo => vec![source("demo.json", "unbolt demo")],
-        Artefact::Table3 | Artefact::Deploy | Artefact::C4 => Vec::new(),
+        Artefact::Table3 => vec![source(
+            "table3.json",
+            "unbolt eval continual --config experiments/continual.toml",
+        )],
+        Artefact::Deploy => vec![source("deployment.json", "unbolt eval deployment")],
+        Artefact::C4 => vec![source("c4.json", "unbolt eval fusion")],
     }
 }
 

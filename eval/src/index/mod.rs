@@ -3,6 +3,7 @@
 //! PNG under `plots/`. Nothing is recomputed; a missing input is named with the command that
 //! writes it; inputs from different code versions are refused unless allowed.
 
+mod episodes;
 mod fig8;
 mod inputs;
 mod other;
@@ -16,7 +17,7 @@ use serde_json::{Value, json};
 use unbolt_store::write_atomic;
 
 pub use inputs::Artefact;
-use inputs::{Input, planned, same_code, sources};
+use inputs::{Input, same_code, sources};
 
 use crate::error::{Error, Result};
 use crate::paper::PaperNumber;
@@ -199,14 +200,7 @@ pub fn build_index(dir: &Path, opts: &ReportOptions) -> Result<Index> {
     let mut sections_json = Vec::new();
     for (a, found, missing) in &per_artefact {
         let _ = write!(md, "\n## {}\n\n", a.title());
-        let (status, rendered) = if let Some((command, file)) = planned(*a) {
-            let _ = writeln!(
-                md,
-                "No data: this section will be built from `{file}`, which `{command}` will \
-                 write; nothing writes it yet."
-            );
-            ("no command yet", Rendered::default())
-        } else if found.is_empty() {
+        let (status, rendered) = if found.is_empty() {
             for s in missing {
                 let _ = writeln!(
                     md,
@@ -259,7 +253,9 @@ fn render(a: Artefact, found: &[Input], fast_downward: Option<&Input>) -> Result
         Artefact::C5 | Artefact::C6 => sweeps::render(&found[0]),
         Artefact::Ik => other::ik(&found[0]),
         Artefact::Demo => other::demo(&found[0]),
-        Artefact::Table3 | Artefact::Deploy | Artefact::C4 => Ok(Rendered::default()),
+        Artefact::Table3 => episodes::table3(&found[0]),
+        Artefact::Deploy => episodes::deployment(&found[0]),
+        Artefact::C4 => episodes::c4(&found[0]),
     }
 }
 
@@ -300,11 +296,12 @@ fn comparison_table(rows: &[Comparison]) -> String {
     );
     for c in rows {
         let p = c.paper;
-        // Counts (rules, tasks) as counts, measures with two decimals.
-        let digits = if matches!(p.unit, "rules" | "tasks") {
-            0
-        } else {
-            2
+        // Counts (rules, tasks) as counts, replans with the paper's three decimals, other
+        // measures with two.
+        let digits = match p.unit {
+            "rules" | "tasks" => 0,
+            "replans/task" => 3,
+            _ => 2,
         };
         let ours = c
             .ours

@@ -46,18 +46,7 @@ fn every_section_and_plot_is_present() {
             "no contents line {a:?}"
         );
     }
-    for (command, file) in [
-        ("unbolt eval continual", "table3.json"),
-        ("unbolt run", "deployment.json"),
-        ("unbolt eval fusion", "c4.json"),
-    ] {
-        assert!(
-            md.contains(&format!(
-                "`{file}`, which `{command}` will write; nothing writes it yet"
-            )),
-            "{file}"
-        );
-    }
+    assert!(!md.contains("No data"), "{md}");
     let names: Vec<&str> = index.plots.iter().map(|(n, _)| n.as_str()).collect();
     assert_eq!(
         names,
@@ -67,6 +56,10 @@ fn every_section_and_plot_is_present() {
             "plots/fig8-latency.png",
             "plots/planning-time.png",
             "plots/planning-fast-downward.png",
+            "plots/table3-success.png",
+            "plots/table3-replans.png",
+            "plots/deployment-success.png",
+            "plots/c4-success.png",
             "plots/c5-pos-rmse.png",
             "plots/c5-ori-rmse.png",
             "plots/c6-pos-rmse.png",
@@ -90,8 +83,9 @@ fn every_section_and_plot_is_present() {
     assert!(md.contains("Every input was written by unbolt 0.1.0 (0123456789ab)."));
     let sections = index.json["sections"].as_array().unwrap();
     assert_eq!(sections.len(), Artefact::ALL.len());
-    assert_eq!(sections[0]["status"], "rendered");
-    assert_eq!(sections[2]["status"], "no command yet");
+    for section in sections {
+        assert_eq!(section["status"], "rendered", "{}", section["artefact"]);
+    }
 }
 
 #[test]
@@ -139,6 +133,7 @@ fn no_paper_number_is_written_into_the_renderers() {
         include_str!("sweeps.rs"),
         include_str!("planning.rs"),
         include_str!("other.rs"),
+        include_str!("episodes.rs"),
         include_str!("inputs.rs"),
     ];
     for p in PAPER {
@@ -197,7 +192,7 @@ fn mixed_versions_are_refused_unless_allowed() {
     let err = build_index(dir.path(), &ReportOptions::default()).unwrap_err();
     let msg = err.to_string();
     assert!(
-        matches!(err, Error::MixedVersions { ref inputs } if inputs.len() == 7),
+        matches!(err, Error::MixedVersions { ref inputs } if inputs.len() == 10),
         "{msg}"
     );
     assert!(
@@ -292,6 +287,250 @@ fn a_missing_input_is_listed_with_its_command() {
             .plots
             .iter()
             .any(|(n, _)| n.contains("c6") || n.contains("fast-downward"))
+    );
+}
+
+/// The comparisons of one section in `index.json`.
+fn comparisons(index: &Index, artefact: &str) -> Vec<(String, f64, Option<f64>)> {
+    let sections = index.json["sections"].as_array().unwrap();
+    let section = sections.iter().find(|s| s["artefact"] == artefact).unwrap();
+    section["comparisons"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| {
+            (
+                c["paper"]["key"].as_str().unwrap().to_string(),
+                c["paper"]["value"].as_f64().unwrap(),
+                c["ours"].as_f64(),
+            )
+        })
+        .collect()
+}
+
+/// `lo–hi` of the Wilson interval, as the sections print it.
+fn wilson(k: usize, n: usize) -> String {
+    let (lo, hi) = crate::fusion::wilson_95(k, n);
+    format!("{lo:.1}–{hi:.1}")
+}
+
+#[test]
+fn table3_puts_each_iteration_beside_the_papers_row() {
+    let index = all();
+    let md = &index.markdown;
+    let p = |key: &str| paper_value(key).unwrap();
+    // The fixture's iteration 0: 15 of 20 tasks, 2.5 replans per task, both networks gated.
+    let row = format!(
+        "| 0 | 20 | 75.00 (15/20) | {} | 2.500 | {:.0} | {:.2} | {:.3} | vision v1, force v1 | \
+         vision v2 promoted; force v2 rejected |",
+        wilson(15, 20),
+        p("table3.iter0.tasks"),
+        p("table3.iter0.success"),
+        p("table3.iter0.replans"),
+    );
+    assert!(md.contains(&row), "{row}\n{md}");
+    // Iteration 1 recorded no replans (`null`) and was not retrained.
+    assert!(
+        md.contains(&format!(
+            "| 1 | 20 | 90.00 (18/20) | {} | — | {:.0} |",
+            wilson(18, 20),
+            p("table3.iter1.tasks")
+        )),
+        "{md}"
+    );
+    assert!(md.contains("| — (not retrained) |"), "{md}");
+    assert!(
+        md.contains("The gate promoted 1 of the 2 candidates"),
+        "{md}"
+    );
+    assert!(md.contains(&format!(
+        "| iteration 0, task success | {} % | 75.00 % |",
+        p("table3.iter0.success")
+    )));
+    assert!(
+        md.contains(&format!(
+            "| iteration 0, replans per task | {} replans/task | 2.500 replans/task |",
+            p("table3.iter0.replans")
+        )),
+        "{md}"
+    );
+    let c = comparisons(&index, "table3");
+    assert!(c.contains(&(
+        "table3.iter0.replans".into(),
+        p("table3.iter0.replans"),
+        Some(2.5)
+    )));
+    assert!(c.contains(&(
+        "table3.iter1.replans".into(),
+        p("table3.iter1.replans"),
+        None
+    )));
+    assert!(md.contains(
+        "| [`table3.json`](table3.md) | `unbolt eval continual --config experiments/continual.toml` \
+         | `--config experiments/continual.smoke.toml --iterations 2` | 11, 12 (one per night, \
+         from the config's seed and the night's name) | unbolt 0.1.0 (0123456789ab) | 42 s |"
+    ), "{md}");
+}
+
+#[test]
+fn deployment_puts_each_group_and_readings_beside_the_papers_figure() {
+    let index = all();
+    let md = &index.markdown;
+    let single = paper_value("deploy.single_robot").unwrap();
+    let multi = paper_value("deploy.multi_robot").unwrap();
+    // Single-robot: the fixture's large-scale family alone; multi-robot: rusted.
+    let system = "the system: the trained networks' readings";
+    let ablation =
+        "ablation, not the system: the truth plus noise at the paper's C.5/C.6 precision";
+    for (group, kind, role, k, paper) in [
+        ("single-robot", "networks", system, 3, single),
+        ("multi-robot", "networks", system, 2, multi),
+        ("single-robot", "paper_precision", ablation, 10, single),
+        ("multi-robot", "paper_precision", ablation, 9, multi),
+    ] {
+        let line = format!(
+            "| {group} | {kind} | {role} | {:.2} ({k}/10) | {} | {paper:.2} |",
+            10.0 * k as f64,
+            wilson(k, 10)
+        );
+        assert!(md.contains(&line), "{line}\n{md}");
+    }
+    assert!(md.contains("**networks** is the system as built"), "{md}");
+    assert!(md.contains("**paper_precision** is an ablation, not the system"));
+    assert!(
+        md.contains("| rusted | multi | 20.00 (2/10) | 90.00 (9/10) |"),
+        "{md}"
+    );
+    // One configuration of 270 was sent unverified, in the fixture's rusted networks row.
+    assert!(
+        md.contains("without passing the verification: **1** of 270 sent (goal: 0); 8 targets"),
+        "{md}"
+    );
+    let c = comparisons(&index, "deploy");
+    assert!(
+        c.contains(&("deploy.multi_robot".into(), multi, Some(90.0))),
+        "{c:?}"
+    );
+    assert!(
+        c.contains(&("deploy.single_robot".into(), single, Some(30.0))),
+        "{c:?}"
+    );
+    assert!(
+        md.contains(
+            "| `unbolt eval deployment` | `--models models/cell --episodes 10 --seed 5` | 5 | \
+         unbolt 0.1.0 (0123456789ab) | 16 s |"
+        ),
+        "{md}"
+    );
+}
+
+#[test]
+fn c4_puts_each_readings_and_the_fusion_margins_beside_the_papers() {
+    let index = all();
+    let md = &index.markdown;
+    let p = |key: &str| paper_value(key).unwrap();
+    for (mode, k, missed) in [("vision", 10, 30), ("force", 14, 25), ("fused", 22, 18)] {
+        let line = format!(
+            "| {mode} | {:.2} ({k}/40) | {} | 3.25 | {missed}/60 | {:.2} |",
+            2.5 * k as f64,
+            wilson(k, 40),
+            p(&format!("c4.{mode}"))
+        );
+        assert!(md.contains(&line), "{line}\n{md}");
+    }
+    // Fused 55 %, vision 25 %, force 35 %.
+    assert!(
+        md.contains(&format!(
+            "against vision alone +30.00 points (paper {:+.2}); against force alone +20.00 points \
+         (paper {:+.2})",
+            p("c4.fused_over_vision"),
+            p("c4.fused_over_force")
+        )),
+        "{md}"
+    );
+    assert!(
+        md.contains(&format!(
+            "| fusion's margin over vision alone | {} points | 30.00 points |",
+            p("c4.fused_over_vision")
+        )),
+        "{md}"
+    );
+    let c = comparisons(&index, "c4");
+    assert!(
+        c.contains(&("c4.fused".into(), p("c4.fused"), Some(55.0))),
+        "{c:?}"
+    );
+    assert!(
+        c.contains(&(
+            "c4.fused_over_force".into(),
+            p("c4.fused_over_force"),
+            Some(20.0)
+        )),
+        "{c:?}"
+    );
+    // `eval fusion` records no wall time.
+    assert!(
+        md.contains(
+            "| `--models models/cell --episodes 40 --seed 3 --distribution line` | 3 | \
+         unbolt 0.1.0 (0123456789ab) | not recorded |"
+        ),
+        "{md}"
+    );
+}
+
+#[test]
+fn missing_episode_reports_name_the_eval_command_that_writes_them() {
+    let dir = scratch();
+    for file in ["table3.json", "deployment.json", "c4.json"] {
+        std::fs::remove_file(dir.path().join(file)).unwrap();
+    }
+    let index = build_index(dir.path(), &ReportOptions::default()).unwrap();
+    for (file, cmd) in [
+        (
+            "table3.json",
+            "unbolt eval continual --config experiments/continual.toml",
+        ),
+        ("deployment.json", "unbolt eval deployment"),
+        ("c4.json", "unbolt eval fusion"),
+    ] {
+        assert!(
+            index
+                .markdown
+                .contains(&format!("No data: `{file}` is missing; `{cmd}` writes it.")),
+            "{file}\n{}",
+            index.markdown
+        );
+        assert!(
+            index
+                .summary
+                .iter()
+                .any(|l| l.contains(file) && l.ends_with(&format!("(run `{cmd}`)"))),
+            "{file}"
+        );
+    }
+    assert!(!index.markdown.contains("unbolt run"));
+    assert!(
+        !index
+            .plots
+            .iter()
+            .any(|(n, _)| n.contains("table3") || n.contains("deployment") || n.contains("c4"))
+    );
+    let sections = index.json["sections"].as_array().unwrap();
+    for artefact in ["table3", "deploy", "c4"] {
+        let s = sections.iter().find(|s| s["artefact"] == artefact).unwrap();
+        assert_eq!(s["status"], "missing input", "{artefact}");
+    }
+
+    // A report of the wrong shape is refused, naming the file and the field.
+    std::fs::write(dir.path().join("c4.json"), r#"{"runs": [], "how": ""}"#).unwrap();
+    let mixed = ReportOptions {
+        allow_mixed: true,
+        ..ReportOptions::default()
+    };
+    let msg = build_index(dir.path(), &mixed).unwrap_err().to_string();
+    assert!(
+        msg.contains("c4.json") && msg.contains("missing field `rows`"),
+        "{msg}"
     );
 }
 
