@@ -38,6 +38,13 @@ pub struct RuntimeBench {
     pub log_bytes: u64,
     /// Messages in them.
     pub messages: u64,
+    /// Of those, messages encoded from the runtime's typed messages (the rest from JSON
+    /// values, as the runtime builds them).
+    pub typed_messages: u64,
+    /// zstd level of the chunks.
+    pub zstd_level: u32,
+    /// Target uncompressed chunk size, bytes.
+    pub chunk_bytes: u64,
     /// Seconds of each pass encoding every log again through the logger, in memory.
     pub encode_s: Vec<f64>,
     /// Seconds of each pass encoding and durably writing every log (temporary file, fsync,
@@ -95,8 +102,10 @@ pub fn runtime_bench_markdown(b: &RuntimeBench) -> String {
          whole: planning, rendering every frame, simulating every force exploration, every \
          network's inference, every configuration solved and verified, every message logged to \
          MCAP. Then every log encoded again through the logger ({} passes over {} messages, \
-         {:.2} MB): JSON encoding, zstd chunks, indexes and summary in memory, and again with \
-         each file's durable write (temporary file, fsync, rename, directory fsync).\n\n\
+         {} of them typed as the runtime writes them, the rest JSON values; {:.2} MB, {:.2} MB \
+         per episode): JSON encoding, zstd chunks (level {}, {} KiB), indexes and summary in \
+         memory, and again with each file's durable write (temporary file, fsync, rename, \
+         directory fsync).\n\n\
          | measure | ours | goal | |\n|---|---:|---:|---|\n\
          | episode wall time, median (range) | {:.2} s ({} s) | ≤ {:.0} s | {} |\n\
          | per primitive, median | {:.1} ms | | |\n\
@@ -112,7 +121,11 @@ pub fn runtime_bench_markdown(b: &RuntimeBench) -> String {
         b.readings,
         b.write_s.len(),
         b.messages,
+        b.typed_messages,
         b.log_bytes as f64 / 1e6,
+        b.log_bytes as f64 / 1e6 / b.episode_s.len().max(1) as f64,
+        b.zstd_level,
+        b.chunk_bytes >> 10,
         episode,
         spread(&b.episode_s),
         EPISODE_GOAL_S,
@@ -151,6 +164,9 @@ mod tests {
             success: vec![true, false, true],
             log_bytes: 50_000_000,
             messages: 1000,
+            typed_messages: 700,
+            zstd_level: 1,
+            chunk_bytes: 1 << 20,
             encode_s: vec![0.25, 0.5, 1.0],
             write_s: vec![1.0, 2.0, 4.0],
         };
@@ -163,5 +179,8 @@ mod tests {
         assert!(md.contains("durable write | 25.0 MB/s |"), "{md}");
         assert!(md.contains("| 60.0 ms |"), "{md}");
         assert!(md.contains("2 of 3 episodes"), "{md}");
+        assert!(md.contains("700 of them typed"), "{md}");
+        assert!(md.contains("16.67 MB per episode"), "{md}");
+        assert!(md.contains("(level 1, 1024 KiB)"), "{md}");
     }
 }

@@ -7,7 +7,7 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use candle_core::{Device, Module, Tensor};
-use candle_nn::RNN;
+use candle_nn::{RNN, VarBuilder};
 use unbolt_cards::{Card, ForceCard};
 
 use crate::error::{Error, Result};
@@ -28,20 +28,37 @@ impl ForceNet {
     /// Builds the network of `dir` (`card.json` + `model.safetensors`) from the files alone.
     pub fn load(dir: &Path) -> Result<Self> {
         let files = ModelFiles::<ForceCard>::read(dir)?;
-        let arch = files.card.body.architecture.clone();
-        let tensors = files.tensors;
-        let stack = |part: &str, param: &str| -> Result<Tensor> {
+        Self::build(files.card, &builder(files.tensors)).map_err(|e| in_dir(dir)(e))
+    }
+
+    /// Builds the network of `card` from `vb`, whose paths are the tensor names of
+    /// `model.safetensors` (burn's per-gate `lstm.{gate}.{input,hidden}_transform.{weight,
+    /// bias}`, `hidden.*`, `head.*`): [`Self::load`] without the files, e.g. over a `VarMap`
+    /// that initialises the tensors.
+    pub fn new(card: Card<ForceCard>, vb: &VarBuilder<'_>) -> Result<Self> {
+        Ok(Self::build(card, vb)?)
+    }
+
+    fn build(card: Card<ForceCard>, vb: &VarBuilder<'_>) -> candle_core::Result<Self> {
+        let arch = &card.body.architecture;
+        let (inputs, units) = (arch.input_channels, arch.lstm_hidden);
+        // candle-nn's own initialisation of these tensors, for a builder that makes them.
+        let weights = candle_nn::LSTMConfig::default().w_ih_init;
+        let stack = |part: &str, param: &str| -> candle_core::Result<Tensor> {
             let parts = GATES
                 .iter()
                 .map(|g| {
                     let name = format!("lstm.{g}.{part}.{param}");
-                    tensors.get(&name).cloned().ok_or(Error::MissingTensor {
-                        path: dir.to_path_buf(),
-                        name,
-                    })
+                    match (part, param) {
+                        ("input_transform", "weight") => {
+                            vb.get_with_hints((units, inputs), &name, weights)
+                        }
+                        (_, "weight") => vb.get_with_hints((units, units), &name, weights),
+                        _ => vb.get(units, &name),
+                    }
                 })
-                .collect::<Result<Vec<Tensor>>>()?;
-            Tensor::cat(&parts, 0).map_err(in_dir(dir))
+                .collect::<candle_core::Result<Vec<Tensor>>>()?;
+            Tensor::cat(&parts, 0)
         };
         let stacked = HashMap::from([
             (
@@ -56,19 +73,15 @@ impl ForceNet {
             ("bias_hh_l0".to_string(), stack("hidden_transform", "bias")?),
         ]);
         let lstm = candle_nn::lstm(
-            arch.input_channels,
-            arch.lstm_hidden,
+            inputs,
+            units,
             candle_nn::LSTMConfig::default(),
             builder(stacked),
-        )
-        .map_err(in_dir(dir))?;
-        let vb = builder(tensors);
-        let hidden = candle_nn::linear(arch.lstm_hidden, arch.hidden, vb.pp("hidden"))
-            .map_err(in_dir(dir))?;
-        let head =
-            candle_nn::linear(arch.hidden, arch.outputs(), vb.pp("head")).map_err(in_dir(dir))?;
+        )?;
+        let hidden = candle_nn::linear(units, arch.hidden, vb.pp("hidden"))?;
+        let head = candle_nn::linear(arch.hidden, arch.outputs(), vb.pp("head"))?;
         Ok(Self {
-            card: files.card,
+            card,
             lstm,
             hidden,
             head,

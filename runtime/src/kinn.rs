@@ -6,6 +6,7 @@
 use std::path::Path;
 
 use candle_core::{Device, Module, Tensor};
+use candle_nn::VarBuilder;
 use unbolt_cards::kinn::{Activation, KinnCard, KinnSolver, Solution};
 use unbolt_cards::{CARD_FILE, Card};
 use unbolt_kinematics::{DlsOptions, Pose};
@@ -65,6 +66,28 @@ impl KinnNet {
         }
         Ok(Self {
             card: files.card,
+            solver,
+            layers,
+            activation: spec.activation,
+        })
+    }
+
+    /// Builds the model of `card` from `vb`, whose paths are the tensor names of
+    /// `model.safetensors` (`layers.{i}.weight` `[out, in]`, `layers.{i}.bias`):
+    /// [`Self::load`] without the files, e.g. over a `VarMap` that initialises the tensors.
+    pub fn new(card: Card<KinnCard>, vb: &VarBuilder<'_>) -> Result<Self> {
+        let solver = KinnSolver::from_card(&card.body, Path::new(CARD_FILE))?;
+        let spec = solver.spec().clone();
+        let layers = spec
+            .layer_sizes()
+            .into_iter()
+            .enumerate()
+            .map(|(i, (fan_in, fan_out))| {
+                candle_nn::linear(fan_in, fan_out, vb.pp(format!("layers.{i}")))
+            })
+            .collect::<candle_core::Result<_>>()?;
+        Ok(Self {
+            card,
             solver,
             layers,
             activation: spec.activation,

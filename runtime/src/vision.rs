@@ -124,6 +124,14 @@ impl VisionNet {
         Self::build(files.card, &arch, &vb).map_err(|e| in_dir(dir)(e))
     }
 
+    /// Builds the network of `card` from `vb`, whose paths are the tensor names of
+    /// `model.safetensors` (`stem.conv.weight`, `blocks.{i}.depthwise.bn.running_var`, …):
+    /// [`Self::load`] without the files, e.g. over a `VarMap` that initialises the tensors.
+    pub fn new(card: Card<VisionCard>, vb: &VarBuilder<'_>) -> Result<Self> {
+        let arch = card.body.architecture.clone();
+        Ok(Self::build(card, &arch, vb)?)
+    }
+
     fn build(
         card: Card<VisionCard>,
         arch: &VisionArch,

@@ -72,7 +72,9 @@ pub struct BenchRuntimeArgs {
 
 /// `unbolt bench runtime`.
 fn bench_runtime(args: &BenchRuntimeArgs) -> Result<ExitCode> {
-    use unbolt_runtime::episode::{Family, Readings, encode_episode, read_episode};
+    use unbolt_runtime::episode::{
+        EpisodeMessages, Family, Readings, encode_episode, read_episode,
+    };
     let readings: Readings = args
         .readings
         .parse()
@@ -91,10 +93,15 @@ fn bench_runtime(args: &BenchRuntimeArgs) -> Result<ExitCode> {
     settings.cell.readings = readings;
     let episodes_dir = scratch.join("episodes");
     let summary = crate::commands::run::run_line_with_bar(&settings, &episodes_dir, "episodes")?;
+    // Each log read back into the messages as the runtime held them when it wrote them
+    // (typed where the channel has a type), outside the timing.
     let records = summary
         .episodes
         .iter()
-        .map(|e| read_episode(&episodes_dir.join(&e.log)))
+        .map(|e| {
+            let path = episodes_dir.join(&e.log);
+            EpisodeMessages::of_record(&read_episode(&path)?, &path)
+        })
         .collect::<std::result::Result<Vec<_>, _>>()?;
     let rewrite_dir = scratch.join("rewrite");
     std::fs::create_dir_all(&rewrite_dir)
@@ -139,6 +146,9 @@ fn bench_runtime(args: &BenchRuntimeArgs) -> Result<ExitCode> {
         success: e.iter().map(|e| e.success).collect(),
         log_bytes,
         messages: records.iter().map(|r| r.messages.len() as u64).sum(),
+        typed_messages: records.iter().map(|r| r.typed() as u64).sum(),
+        zstd_level: unbolt_runtime::episode::ZSTD_LEVEL,
+        chunk_bytes: unbolt_runtime::episode::CHUNK_BYTES,
         encode_s,
         write_s,
     };

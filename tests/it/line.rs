@@ -14,7 +14,7 @@ use unbolt_predicates::{
     VisionConfig, load, train_and_publish,
 };
 use unbolt_runtime::Perception;
-use unbolt_runtime::episode::{EpisodeRecord, read_episode};
+use unbolt_runtime::episode::{EpisodeMessages, EpisodeRecord, encode_episode, read_episode};
 
 use crate::common::{ok, path, unbolt};
 
@@ -184,6 +184,32 @@ fn line_episodes_log_frames_traces_and_readings_that_agree_with_what_was_simulat
             assert_eq!(last.data["captured"], true);
         }
         assert!(record.metadata["models"].contains("weights_sha256"));
+        // Encoded again from the messages as the runtime holds them (typed on the busy
+        // channels), the log reads back the same: every message, value for value.
+        let path = out.join("again.mcap");
+        let messages = EpisodeMessages::of_record(&record, &path).unwrap();
+        let typed = [
+            "/force/wrench",
+            "/tf",
+            "/cell/motion",
+            "/world/symbols",
+            "/world/rule_checks",
+        ];
+        for topic in typed {
+            assert!(
+                messages
+                    .messages
+                    .iter()
+                    .filter(|(t, ..)| t.name == topic)
+                    .all(|(.., m)| m.is_typed()),
+                "{topic} has untyped messages"
+            );
+        }
+        std::fs::write(&path, encode_episode(&messages, &path).unwrap()).unwrap();
+        assert!(
+            read_episode(&path).unwrap() == record,
+            "re-encoded log differs"
+        );
     }
     assert!(frames >= 3, "{frames} frames");
     let _ = explorations;

@@ -34,6 +34,7 @@ use unbolt_world::{Atom, Command, ContingencyWorld, Observation, StateSource, St
 
 use super::checks::{Audit, CellChecks, Key, Shared, View, key_of, stage_of};
 use super::log::SIM_EPOCH_NS;
+use super::messages::{Message, WrenchStamped};
 use super::reach::{Reach, ReachCounts, Stage};
 use super::schemas::{
     CAMERA_CALIBRATION, CAMERA_COLOR, CAMERA_DEPTH, DISTURBANCE, FORCE, FUSION, INSERTION, MOTION,
@@ -311,8 +312,8 @@ pub struct CellMessage {
     pub topic: Topic,
     /// Time since the command began.
     pub offset_ns: u64,
-    /// The JSON message.
-    pub data: Value,
+    /// The message.
+    pub data: Message,
 }
 
 /// The tool's offset from where it arrived, `[x, y, tilt_x, tilt_y]` (m, rad): logged with
@@ -501,13 +502,13 @@ impl<'p> PerceivedCell<'p> {
         std::mem::take(&mut self.pending)
     }
 
-    fn emit(&mut self, topic: Topic, offset_ns: u64, data: Value) -> u32 {
+    fn emit(&mut self, topic: Topic, offset_ns: u64, data: impl Into<Message>) -> u32 {
         let seq = self.sequences.entry(topic.name).or_insert(0);
         *seq += 1;
         self.pending.push(CellMessage {
             topic,
             offset_ns,
-            data,
+            data: data.into(),
         });
         *seq
     }
@@ -998,16 +999,7 @@ impl<'p> PerceivedCell<'p> {
         for (k, w) in wrench.iter().enumerate() {
             let at = k as u64 * dt_ns;
             let t = SIM_EPOCH_NS + at;
-            let seq = self.emit(
-                WRENCH,
-                at,
-                json!({
-                    "header": {"stamp": {"sec": t / 1_000_000_000, "nanosec": t % 1_000_000_000},
-                               "frame_id": frame},
-                    "wrench": {"force": {"x": w[0], "y": w[1], "z": w[2]},
-                               "torque": {"x": w[3], "y": w[4], "z": w[5]}},
-                }),
-            );
+            let seq = self.emit(WRENCH, at, WrenchStamped::new(t, &frame, w));
             if k == 0 {
                 first = seq;
             }

@@ -13,6 +13,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
+use super::messages::Message;
 use super::schemas::{ALL, Topic};
 use crate::error::{Error, Result};
 
@@ -23,12 +24,26 @@ pub const SIM_EPOCH_NS: u64 = 1_767_225_600_000_000_000;
 /// Name of the metadata record every episode log carries.
 pub const METADATA_NAME: &str = "unbolt";
 
+/// zstd level of the chunks. On the logs of `unbolt bench runtime` (JSON, 4.2–4.3× smaller
+/// compressed) zstd's level 1 compresses about 1.6× faster than its default level 3 (457
+/// against 280 MB/s of input, one thread) for chunks about 2 % larger; level 2 is 0.3 %
+/// smaller than level 1 and about 9 % slower in the logger.
+pub const ZSTD_LEVEL: u32 = 1;
+
+/// Target uncompressed size of a chunk (the `mcap` crate's default, 1 MiB). On the same logs
+/// 4 MiB chunks were 0.7 % smaller and no faster, 256 KiB chunks 3.4 % larger; 1 MiB keeps
+/// a reader's seek to one message a 1 MiB decompression.
+pub const CHUNK_BYTES: u64 = 1 << 20;
+
 /// An episode log being written.
 pub struct EpisodeLog {
     path: PathBuf,
     writer: mcap::Writer<Cursor<Vec<u8>>>,
-    /// Channel id and last sequence number per topic.
-    channels: BTreeMap<&'static str, (u16, u32)>,
+    /// Topic, channel id and last sequence number per channel, in the order first written
+    /// (a few channels: a scan beats a map).
+    channels: Vec<(&'static str, u16, u32)>,
+    /// The message being encoded (reused: one allocation per log, not per message).
+    buffer: Vec<u8>,
     messages: u64,
 }
 
@@ -58,6 +73,12 @@ impl EpisodeLog {
     pub fn create(path: &Path, metadata: BTreeMap<String, String>) -> Result<Self> {
         let options = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
+            .compression_level(ZSTD_LEVEL)
+            // No zstd worker threads: a chunk is one zstd job, so workers only add hand-offs
+            // (and threads per log, beside the line's own); single-threaded zstd also writes
+            // the same bytes on every machine.
+            .compression_threads(0)
+            .chunk_size(Some(CHUNK_BYTES))
             .profile("")
             .library(format!("unbolt-runtime {}", env!("CARGO_PKG_VERSION")));
         let mut writer = options
@@ -72,7 +93,8 @@ impl EpisodeLog {
         Ok(Self {
             path: path.to_path_buf(),
             writer,
-            channels: BTreeMap::new(),
+            channels: Vec::with_capacity(ALL.len()),
+            buffer: Vec::with_capacity(64 << 10),
             messages: 0,
         })
     }
@@ -85,12 +107,38 @@ impl EpisodeLog {
         sim_ns: u64,
         message: &T,
     ) -> Result<()> {
-        let data = serde_json::to_vec(message).map_err(|e| Error::Log {
+        self.buffer.clear();
+        let encoded = serde_json::to_writer(&mut self.buffer, message);
+        self.write_buffer(topic, sim_ns, encoded)
+    }
+
+    /// Writes `message` on `topic` at simulated time `sim_ns`, as [`Self::write`] does (the
+    /// same bytes), through the message's own JSON writer where it has one.
+    pub fn write_message(&mut self, topic: Topic, sim_ns: u64, message: &Message) -> Result<()> {
+        self.buffer.clear();
+        let encoded = message.write_json(&mut self.buffer);
+        self.write_buffer(topic, sim_ns, encoded)
+    }
+
+    /// Writes the message encoded in `self.buffer` (when `encoded` is fine).
+    fn write_buffer(
+        &mut self,
+        topic: Topic,
+        sim_ns: u64,
+        encoded: serde_json::Result<()>,
+    ) -> Result<()> {
+        encoded.map_err(|e| Error::Log {
             path: self.path.clone(),
             reason: format!("{}: {e}", topic.name),
         })?;
-        let entry = match self.channels.get_mut(topic.name) {
-            Some(entry) => entry,
+        // Topics are `&'static str` constants: the same address is the same topic, and the
+        // string comparison only runs when the compiler gave a copy its own address.
+        let index = self
+            .channels
+            .iter()
+            .position(|(name, ..)| std::ptr::eq(*name, topic.name) || *name == topic.name);
+        let entry = match index {
+            Some(i) => &mut self.channels[i],
             None => {
                 let schema = self
                     .writer
@@ -100,19 +148,20 @@ impl EpisodeLog {
                     .writer
                     .add_channel(schema, topic.name, "json", &BTreeMap::new())
                     .map_err(mcap_error(&self.path))?;
-                self.channels.entry(topic.name).or_insert((id, 0))
+                self.channels.push((topic.name, id, 0));
+                self.channels.last_mut().expect("pushed above")
             }
         };
-        entry.1 += 1;
+        entry.2 += 1;
         let time = SIM_EPOCH_NS + sim_ns;
         let header = mcap::records::MessageHeader {
-            channel_id: entry.0,
-            sequence: entry.1,
+            channel_id: entry.1,
+            sequence: entry.2,
             log_time: time,
             publish_time: time,
         };
         self.writer
-            .write_to_known_channel(&header, &data)
+            .write_to_known_channel(&header, &self.buffer)
             .map_err(mcap_error(&self.path))?;
         self.messages += 1;
         Ok(())
@@ -141,20 +190,53 @@ impl EpisodeLog {
     }
 }
 
-/// Encodes `record` again through the episode logger, in memory (every message re-encoded as
-/// JSON, chunked, zstd-compressed, indexed, the summary written): the MCAP encoding that
+/// An episode's messages as the runtime holds them when it logs them (the typed messages of
+/// [`Message`] where the channel has one, JSON values elsewhere), rebuilt from a log read
+/// back: what [`encode_episode`] encodes again.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeMessages {
+    /// The `unbolt` metadata record.
+    pub metadata: BTreeMap<String, String>,
+    /// Channel, simulated time since the episode began (ns) and message, in log order.
+    pub messages: Vec<(Topic, u64, Message)>,
+}
+
+impl EpisodeMessages {
+    /// The messages of `record` (read from `path`, which names it in errors).
+    pub fn of_record(record: &EpisodeRecord, path: &Path) -> Result<Self> {
+        let messages = record
+            .messages
+            .iter()
+            .map(|m| {
+                let topic =
+                    ALL.into_iter()
+                        .find(|t| t.name == m.topic)
+                        .ok_or_else(|| Error::Log {
+                            path: path.to_path_buf(),
+                            reason: format!("no schema for topic {}", m.topic),
+                        })?;
+                Ok((topic, m.sim_ns, Message::of_logged(&topic, m.data.clone())))
+            })
+            .collect::<Result<_>>()?;
+        Ok(Self {
+            metadata: record.metadata.clone(),
+            messages,
+        })
+    }
+
+    /// How many of the messages are typed.
+    pub fn typed(&self) -> usize {
+        self.messages.iter().filter(|(.., m)| m.is_typed()).count()
+    }
+}
+
+/// Encodes `episode` again through the episode logger, in memory (every message serialized
+/// to JSON, chunked, zstd-compressed, indexed, the summary written): the MCAP encoding that
 /// `unbolt bench runtime` times; returns the file's bytes. `path` names it in errors.
-pub fn encode_episode(record: &EpisodeRecord, path: &Path) -> Result<Vec<u8>> {
-    let mut log = EpisodeLog::create(path, record.metadata.clone())?;
-    for m in &record.messages {
-        let topic = super::schemas::ALL
-            .into_iter()
-            .find(|t| t.name == m.topic)
-            .ok_or_else(|| Error::Log {
-                path: path.to_path_buf(),
-                reason: format!("no schema for topic {}", m.topic),
-            })?;
-        log.write(topic, m.sim_ns, &m.data)?;
+pub fn encode_episode(episode: &EpisodeMessages, path: &Path) -> Result<Vec<u8>> {
+    let mut log = EpisodeLog::create(path, episode.metadata.clone())?;
+    for (topic, sim_ns, message) in &episode.messages {
+        log.write_message(*topic, *sim_ns, message)?;
     }
     log.finish_bytes()
 }

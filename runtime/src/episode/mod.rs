@@ -8,6 +8,7 @@ mod contingency;
 mod families;
 mod line;
 mod log;
+mod messages;
 mod reach;
 mod run;
 mod runner;
@@ -22,8 +23,12 @@ pub use contingency::{ContingencyRun, run_contingency};
 pub use families::{DEPLOYMENT_DISTURBANCE_RATE, Family, REPLANS_PER_SCREW};
 pub use line::{Kinn, LineRun, Troubles, run_line};
 pub use log::{
-    EpisodeLog, EpisodeRecord, LoggedMessage, METADATA_NAME, SIM_EPOCH_NS, Written, encode_episode,
-    read_episode,
+    CHUNK_BYTES, EpisodeLog, EpisodeMessages, EpisodeRecord, LoggedMessage, METADATA_NAME,
+    SIM_EPOCH_NS, Written, ZSTD_LEVEL, encode_episode, read_episode,
+};
+pub use messages::{
+    FrameTransform, FrameTransforms, Header, Message, Motion, Quaternion, RosTime, RuleCheck,
+    RuleChecks, Symbols, Timestamp, Vector3, Wrench, WrenchStamped,
 };
 pub use reach::{Planned, Reach, ReachConfig, ReachCounts, Stage, sau_default_scene};
 pub use run::{CellSource, Durations, LoggedEpisode, run_logged};

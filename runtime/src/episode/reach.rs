@@ -23,7 +23,6 @@
 use std::rc::Rc;
 
 use serde::{Deserialize, Serialize};
-use serde_json::{Value, json};
 use unbolt_cards::kinn::{PackScene, evaluate_closed_form, refine_options, search_dc_base};
 use unbolt_kinematics::{
     Pose, Robot, Tolerance, VerifyOptions, WorkCell, base_clearance, pose_from_xyz_rpy, verify,
@@ -31,6 +30,7 @@ use unbolt_kinematics::{
 };
 use unbolt_store::seed::{of_text, stream, unit_f64};
 
+use super::messages::Motion;
 use crate::KinnNet;
 use crate::error::{Error, Result};
 
@@ -137,7 +137,7 @@ const HEAD_HEIGHT_M: f64 = 0.01;
 const LAYOUT_MARGIN_M: f64 = 0.05;
 
 /// What a configuration is for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Stage {
     /// Over the head, aiming (the standoff above the estimate).
@@ -188,20 +188,23 @@ impl Planned {
     }
 
     /// The `/cell/motion` message of this configuration.
-    pub fn message(&self, screw: &str, stage: Stage, executed: bool) -> Value {
-        json!({
-            "robot": self.robot, "screw": screw, "stage": stage,
-            "target": xyz_rpy(&self.target), "config": self.config, "solver": self.solver,
-            "verified": self.verified, "failed": self.failed,
-            "position_error_m": finite_or_null(self.errors.0),
-            "orientation_error_rad": finite_or_null(self.errors.1),
-            "base_path": self.base_path, "executed": executed,
-        })
+    pub fn message(&self, screw: &str, stage: Stage, executed: bool) -> Motion {
+        let finite = |v: f64| v.is_finite().then_some(v);
+        Motion {
+            robot: self.robot.clone(),
+            screw: screw.to_string(),
+            stage,
+            target: xyz_rpy(&self.target),
+            config: self.config.clone(),
+            solver: self.solver.to_string(),
+            verified: self.verified,
+            failed: self.failed.clone(),
+            position_error_m: finite(self.errors.0),
+            orientation_error_rad: finite(self.errors.1),
+            base_path: self.base_path.clone(),
+            executed,
+        }
     }
-}
-
-fn finite_or_null(v: f64) -> Value {
-    if v.is_finite() { json!(v) } else { Value::Null }
 }
 
 /// What the kinematic side did in one episode.

@@ -15,6 +15,9 @@ use unbolt_world::{
 
 use super::cell::{CellMessage, PerceivedCell};
 use super::log::{EpisodeLog, SIM_EPOCH_NS};
+use super::messages::{
+    FrameTransform, FrameTransforms, Quaternion, RuleCheck, RuleChecks, Symbols, Timestamp, Vector3,
+};
 use super::schemas::{COMMANDS, DECISIONS, OUTCOME, RULE_CHECKS, SYMBOLS, TF};
 use crate::error::{Error, Result};
 
@@ -116,34 +119,35 @@ struct Logger<'l> {
 
 impl Logger<'_> {
     fn observation(&mut self, now_ns: u64, o: &Observation) -> Result<()> {
-        let facts: Vec<String> = o.facts.iter().map(ToString::to_string).collect();
-        let outcome = match &o.outcome {
-            CommandOutcome::Completed => json!({"outcome": "completed"}),
-            CommandOutcome::Failed { error } => json!({"outcome": "failed", "error": error}),
+        let symbols = Symbols {
+            facts: o.facts.iter().map(ToString::to_string).collect(),
+            robots: o.robots.clone(),
+            outcome: o.outcome.clone(),
         };
-        self.write(
-            SYMBOLS,
-            now_ns,
-            &json!({"facts": facts, "robots": o.robots, "outcome": outcome}),
-        )?;
+        self.write(SYMBOLS, now_ns, &symbols)?;
         if !o.robots.is_empty() {
-            let t = SIM_EPOCH_NS + now_ns;
-            let stamp = json!({"sec": t / 1_000_000_000, "nsec": t % 1_000_000_000});
-            let transforms: Vec<_> = o
+            let timestamp = Timestamp::of_nanos(SIM_EPOCH_NS + now_ns);
+            let transforms = o
                 .robots
                 .iter()
-                .map(|r| {
-                    json!({
-                        "timestamp": stamp,
-                        "parent_frame_id": "world",
-                        "child_frame_id": format!("{}_tcp", r.robot),
-                        "translation": {"x": r.ee_in_world[0], "y": r.ee_in_world[1],
-                                        "z": r.ee_in_world[2]},
-                        "rotation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
-                    })
+                .map(|r| FrameTransform {
+                    timestamp,
+                    parent_frame_id: "world".to_string(),
+                    child_frame_id: format!("{}_tcp", r.robot),
+                    translation: Vector3 {
+                        x: r.ee_in_world[0],
+                        y: r.ee_in_world[1],
+                        z: r.ee_in_world[2],
+                    },
+                    rotation: Quaternion {
+                        x: 0.0,
+                        y: 0.0,
+                        z: 0.0,
+                        w: 1.0,
+                    },
                 })
                 .collect();
-            self.write(TF, now_ns, &json!({ "transforms": transforms }))?;
+            self.write(TF, now_ns, &FrameTransforms { transforms })?;
         }
         Ok(())
     }
@@ -159,18 +163,18 @@ impl Logger<'_> {
             let rule = i as u8 + 1;
             let now = monitor.ledger().counter(rule)?;
             if now.checked != before.checked {
-                changed.push(json!({
-                    "rule": rule,
-                    "checked": now.checked - before.checked,
-                    "compliant": now.compliant - before.compliant,
-                    "enforced": now.enforced - before.enforced,
-                    "violated": now.violated - before.violated,
-                }));
+                changed.push(RuleCheck {
+                    rule,
+                    checked: now.checked - before.checked,
+                    compliant: now.compliant - before.compliant,
+                    enforced: now.enforced - before.enforced,
+                    violated: now.violated - before.violated,
+                });
                 *before = now;
             }
         }
         if !changed.is_empty() {
-            self.write(RULE_CHECKS, now_ns, &json!({ "rules": changed }))?;
+            self.write(RULE_CHECKS, now_ns, &RuleChecks { rules: changed })?;
         }
         Ok(())
     }
@@ -236,7 +240,7 @@ pub fn run_logged(
         for m in source.take_messages() {
             let at = started_ns + m.offset_ns;
             last_ns = last_ns.max(at);
-            logger.write(m.topic, at, &m.data)?;
+            logger.log.write_message(m.topic, at, &m.data)?;
         }
         // A command lasts at least as long as what it recorded (a force exploration's trace).
         now_ns = last_ns;
