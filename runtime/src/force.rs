@@ -1,16 +1,16 @@
 //! The LSTM force network in candle, built from its card. burn keeps one Linear pair per
-//! gate (`lstm.{gate}.{input,hidden}_transform.{weight,bias}`); candle-nn's LSTM takes
-//! PyTorch's stacked `weight_ih_l0` etc. in the gate order input, forget, cell, output, so the
-//! gates are stacked on load.
+//! gate (`lstm.{gate}.{input,hidden}_transform.{weight,bias}`); they are stacked on load in
+//! PyTorch's gate order (input, forget, cell, output) for the fused forward of
+//! [`crate::lstm::FusedLstm`].
 
-use std::collections::HashMap;
 use std::path::Path;
 
 use candle_core::{Device, Module, Tensor};
-use candle_nn::{RNN, VarBuilder};
+use candle_nn::VarBuilder;
 use unbolt_cards::{Card, ForceCard};
 
 use crate::error::{Error, Result};
+use crate::lstm::FusedLstm;
 use crate::weights::{ModelFiles, builder, check_input, in_dir};
 
 /// burn's gate names in PyTorch's stacking order.
@@ -19,7 +19,7 @@ const GATES: [&str; 4] = ["input_gate", "forget_gate", "cell_gate", "output_gate
 /// The force network of a model directory.
 pub struct ForceNet {
     card: Card<ForceCard>,
-    lstm: candle_nn::LSTM,
+    lstm: FusedLstm,
     hidden: candle_nn::Linear,
     head: candle_nn::Linear,
 }
@@ -60,23 +60,11 @@ impl ForceNet {
                 .collect::<candle_core::Result<Vec<Tensor>>>()?;
             Tensor::cat(&parts, 0)
         };
-        let stacked = HashMap::from([
-            (
-                "weight_ih_l0".to_string(),
-                stack("input_transform", "weight")?,
-            ),
-            (
-                "weight_hh_l0".to_string(),
-                stack("hidden_transform", "weight")?,
-            ),
-            ("bias_ih_l0".to_string(), stack("input_transform", "bias")?),
-            ("bias_hh_l0".to_string(), stack("hidden_transform", "bias")?),
-        ]);
-        let lstm = candle_nn::lstm(
-            inputs,
-            units,
-            candle_nn::LSTMConfig::default(),
-            builder(stacked),
+        let lstm = FusedLstm::new(
+            &stack("input_transform", "weight")?,
+            &stack("hidden_transform", "weight")?,
+            &stack("input_transform", "bias")?,
+            &stack("hidden_transform", "bias")?,
         )?;
         let hidden = candle_nn::linear(units, arch.hidden, vb.pp("hidden"))?;
         let head = candle_nn::linear(arch.hidden, arch.outputs(), vb.pp("head"))?;
@@ -110,15 +98,15 @@ impl ForceNet {
 
     /// The same on a `[batch, steps, channels]` tensor.
     pub fn forward_tensor(&self, series: &Tensor) -> Result<Tensor> {
-        let states = self.lstm.seq(series)?;
-        let Some(last) = states.last() else {
+        if series.dim(1)? == 0 {
             return Err(Error::InputSize {
                 found: 0,
                 expected: self.input_len(),
                 batch: series.dim(0)?,
             });
-        };
-        let hidden = self.hidden.forward(last.h())?.relu()?;
+        }
+        let last = self.lstm.last_hidden(series)?;
+        let hidden = self.hidden.forward(&last)?.relu()?;
         Ok(self.head.forward(&hidden)?)
     }
 }

@@ -14,6 +14,7 @@ pub mod episode;
 mod error;
 mod force;
 mod kinn;
+mod lstm;
 mod perception;
 mod vision;
 mod weights;
