@@ -71,6 +71,7 @@ fn predicate_heads(names: &[&str], components: &[&str]) -> PredicateHeads {
                 .collect(),
             samples: 0,
         },
+        pose_measurement: None,
     }
 }
 
