@@ -268,6 +268,35 @@ impl PoseMeasurement {
             .collect()
     }
 
+    /// Checks the shape a card's JSON cannot enforce: one finite gain and offset per
+    /// component and a square, finite noise matrix of that size.
+    pub fn check(&self) -> Result<()> {
+        let n = self.components.len();
+        let bad = |reason: String| Error::Fusion {
+            sensor: "pose measurement".into(),
+            reason,
+        };
+        if self.gain.len() != n || self.offset.len() != n {
+            return Err(bad(format!(
+                "{n} components but {} gains and {} offsets",
+                self.gain.len(),
+                self.offset.len()
+            )));
+        }
+        if self.noise.len() != n || self.noise.iter().any(|row| row.len() != n) {
+            return Err(bad(format!("the noise matrix is not {n} × {n}")));
+        }
+        let values = self
+            .gain
+            .iter()
+            .chain(&self.offset)
+            .chain(self.noise.iter().flatten());
+        if values.into_iter().any(|v| !v.is_finite()) {
+            return Err(bad("a gain, offset or noise value is not finite".into()));
+        }
+        Ok(())
+    }
+
     /// The noise covariance of [`Self::invert`]'s measurement: noise / (gainᵢ gainⱼ).
     pub fn inverted_noise(&self) -> Vec<Vec<f64>> {
         let g = |i: usize| self.gain[i].max(Self::MIN_GAIN);
@@ -392,5 +421,22 @@ mod tests {
             1e-3 / PoseMeasurement::MIN_GAIN
         );
         assert!(PoseMeasurement::fit(&["x", "y"], &readings[..2], &truths[..2]).is_err());
+        // A damaged card's model is refused, not indexed out of range.
+        assert!(m.check().is_ok());
+        let short = PoseMeasurement {
+            gain: vec![1.0],
+            ..m.clone()
+        };
+        assert!(short.check().is_err());
+        let ragged = PoseMeasurement {
+            noise: vec![vec![1e-6, 0.0], vec![0.0]],
+            ..m.clone()
+        };
+        assert!(ragged.check().is_err());
+        let nan = PoseMeasurement {
+            offset: vec![f64::NAN, 0.0],
+            ..m
+        };
+        assert!(nan.check().is_err());
     }
 }

@@ -430,6 +430,10 @@ fn sensor(name: &str, heads: &PredicateHeads) -> Result<(PoseSensor, Reader)> {
     };
     match &heads.pose_measurement {
         Some(m) => {
+            m.check().map_err(|e| Error::InvalidSetting {
+                key: format!("{name} card pose measurement"),
+                reason: e.to_string(),
+            })?;
             let idx = pick(&m.components, "pose measurement")?;
             let reader = Reader {
                 gain: std::array::from_fn(|k| m.gain[idx[k]].max(PoseMeasurement::MIN_GAIN)),
@@ -1307,5 +1311,65 @@ impl StateSource for PerceivedCell<'_> {
         }
         let observation = self.inner.observe()?;
         Ok(self.live(observation))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use unbolt_cards::ResidualCovariance;
+
+    fn heads(measurement: Option<PoseMeasurement>) -> PredicateHeads {
+        let components: Vec<String> = ["x", "y", "z", "tilt_x", "tilt_y", "yaw"]
+            .map(String::from)
+            .to_vec();
+        let identity = |s: f64| -> Vec<Vec<f64>> {
+            (0..6)
+                .map(|i| (0..6).map(|j| if i == j { s } else { 0.0 }).collect())
+                .collect()
+        };
+        PredicateHeads {
+            thresholds: BTreeMap::new(),
+            calibration: BTreeMap::new(),
+            residual_covariance: ResidualCovariance {
+                components: components.clone(),
+                matrix: identity(1e-6),
+                samples: 10,
+            },
+            pose_measurement: measurement.map(|mut m| {
+                m.components = components;
+                m.noise = identity(1e-6);
+                m
+            }),
+        }
+    }
+
+    fn measurement(gain: Vec<f64>) -> PoseMeasurement {
+        PoseMeasurement {
+            components: Vec::new(),
+            offset: vec![0.0; gain.len()],
+            gain,
+            noise: Vec::new(),
+            samples: 10,
+        }
+    }
+
+    #[test]
+    fn a_card_measurement_model_is_inverted_and_a_damaged_one_refused() {
+        let (_, identity) = sensor("force", &heads(None)).unwrap();
+        assert_eq!(identity, Reader::IDENTITY);
+        let (s, reader) = sensor(
+            "force",
+            &heads(Some(measurement(vec![1.0, 1.0, 1.0, 0.5, 0.5, 1.0]))),
+        )
+        .unwrap();
+        // A tilt read at gain 0.5 counts twice, with four times the noise.
+        assert_eq!(reader.measure([0.0, 0.0, 0.01, 0.0])[2], 0.02);
+        assert!((s.covariance[2][2] - 4e-6).abs() < 1e-12);
+        let err = sensor("force", &heads(Some(measurement(vec![1.0; 3])))).unwrap_err();
+        assert!(
+            err.to_string().contains("force card pose measurement"),
+            "{err}"
+        );
     }
 }
