@@ -133,7 +133,7 @@ fn bench_runtime(args: &BenchRuntimeArgs) -> Result<ExitCode> {
     let e = &summary.episodes;
     let perception: Vec<_> = e.iter().filter_map(|e| e.perception).collect();
     let bench = unbolt_eval::RuntimeBench {
-        command: std::env::args().collect::<Vec<_>>().join(" "),
+        command: invocation(),
         profile: build_profile().to_string(),
         cpu: cpu_model(),
         screws: args.screws,
@@ -270,7 +270,7 @@ fn bench_train(args: &BenchTrainArgs) -> Result<ExitCode> {
     if scratch {
         let _ = std::fs::remove_dir_all(&plan.work);
     }
-    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let command = invocation();
     let report = unbolt_eval::ThroughputReport::new(command, measured?, pytorch);
     let md = unbolt_eval::throughput_markdown(&report);
     let json = serde_json::to_value(&report)?;
@@ -346,7 +346,7 @@ fn bench_relabel(args: &BenchRelabelArgs) -> Result<ExitCode> {
         .into(),
         commit: producer.commit.clone(),
         cpu: cpu_model(),
-        command: std::env::args().collect::<Vec<_>>().join(" "),
+        command: invocation(),
         confirmed_rate: config.confirmed_rate,
         logs: t
             .logs
@@ -431,4 +431,13 @@ fn cpu_model() -> String {
                 .map(|(_, v)| v.trim().to_string())
         })
         .unwrap_or_else(|| std::env::consts::ARCH.to_string())
+}
+
+/// The command line as a report records it: `unbolt` and the arguments, whatever path the
+/// binary was started from (a report must not name a directory of the machine it ran on).
+fn invocation() -> String {
+    std::iter::once("unbolt".to_string())
+        .chain(std::env::args().skip(1))
+        .collect::<Vec<_>>()
+        .join(" ")
 }

@@ -43,6 +43,9 @@ fn bench_train_measures_each_thread_count_and_pairs_pytorch_figures() {
     assert!(printed.contains("throughput.md"), "{printed}");
     let report: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out_dir.join("throughput.json")).unwrap()).unwrap();
+    // The report names the command, not the path of the binary that ran it.
+    let command = report["command"].as_str().unwrap();
+    assert!(command.starts_with("unbolt bench train "), "{command}");
     let rows = report["ours"].as_array().unwrap();
     for threads in [1, 2] {
         for (op, batch) in [
