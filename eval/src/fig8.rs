@@ -7,6 +7,7 @@ use unbolt_cards::kinn::Scenario;
 use unbolt_kinn::{Fig8Report, Latency, SeedKind, SpeedComparison};
 
 use crate::format::{DEG, opt, pct};
+use crate::fusion::wilson_95;
 use crate::paper::{PaperNumber, paper};
 
 /// The paper's success figure for a method on a scenario, where the paper names the method
@@ -78,18 +79,19 @@ pub fn fig8_markdown(report: &Fig8Report, config: &Path) -> String {
             continue;
         }
         md.push_str(&format!(
-            "## {} ({})\n\n| method | success 5 mm/2° (%) | paper (%) | 1 mm/0.1° (%) | 1e-5 (%) | \
-             pos p50 / p99 (mm) | ori p50 / p99 (°) | base clear (%) | single (µs) | batched (µs) | \
-             train (s) |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+            "## {} ({})\n\n| method | success 5 mm/2° (%) | 95 % CI (%) | paper (%) | 1 mm/0.1° (%) | \
+             1e-5 (%) | pos p50 / p99 (mm) | ori p50 / p99 (°) | base clear (%) | single (µs) | \
+             batched (µs) | train (s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
             scenario.paper_label(),
             scenario.name()
         ));
         for r in &rows {
             let a = &r.accuracy;
             md.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {} / {} | {} / {} | {} | {} | {} | {} |\n",
+                "| {} | {} | {} | {} | {} | {} | {} / {} | {} / {} | {} | {} | {} | {} |\n",
                 r.method,
                 pct(a.success_coarse),
+                ci95(a.success_coarse, a.queries),
                 paper_cell(&r.method, r.scenario)
                     .map_or("—".into(), |p| format!("{:.2}", p.value)),
                 pct(a.success_fine),
@@ -122,6 +124,7 @@ pub fn fig8_markdown(report: &Fig8Report, config: &Path) -> String {
             ));
         }
         md.push('\n');
+        md.push_str(&tuning_section(report, scenario));
         md.push_str(&seeded_section(report, scenario));
     }
     md.push_str(&verdict_section(report));
@@ -165,6 +168,66 @@ pub fn fig8_markdown(report: &Fig8Report, config: &Path) -> String {
             },
             t.run_dir.display()
         ));
+    }
+    md
+}
+
+/// The Wilson 95 % interval of a success rate over `n` queries, `lo–hi` in percent.
+fn ci95(rate: f64, n: usize) -> String {
+    let (lo, hi) = wilson_95((rate * n as f64).round() as usize, n);
+    format!("{lo:.2}–{hi:.2}")
+}
+
+/// The learned baselines' searches on one scenario: validation success of every trial, the
+/// winner marked.
+fn tuning_section(report: &Fig8Report, scenario: Scenario) -> String {
+    let mut md = String::new();
+    for t in report.tuning.iter().filter(|t| t.scenario == scenario) {
+        let mut batches: Vec<usize> = t.trials.iter().map(|x| x.batch).collect();
+        batches.sort_unstable();
+        batches.dedup();
+        let mut lrs: Vec<f64> = t.trials.iter().map(|x| x.lr).collect();
+        lrs.dedup();
+        md.push_str(&format!(
+            "### {}: {} search\n\nValidation success at 5 mm/2° (%) after {} updates per trial \
+             (* the winner, trained again at {} updates; — diverged); {:.0} s of trials{}.\n\n\
+             | learning rate |{}\n|---|{}\n",
+            scenario.paper_label(),
+            t.method,
+            t.trials.first().map_or(0, |x| x.updates),
+            t.updates,
+            t.search_wall_s,
+            if t.reused {
+                ", reused from a finished search"
+            } else {
+                ""
+            },
+            batches
+                .iter()
+                .map(|b| format!(" batch {b} |"))
+                .collect::<String>(),
+            "---|".repeat(batches.len()),
+        ));
+        for lr in lrs {
+            md.push_str(&format!("| {lr:e} |"));
+            for &b in &batches {
+                let cell = t
+                    .trials
+                    .iter()
+                    .enumerate()
+                    .find(|(_, x)| x.lr == lr && x.batch == b)
+                    .map_or(" |".to_string(), |(i, x)| {
+                        let v = x
+                            .validation
+                            .as_ref()
+                            .map_or("—".into(), |a| pct(a.success_coarse));
+                        format!(" {v}{} |", if i == t.pick { " *" } else { "" })
+                    });
+                md.push_str(&cell);
+            }
+            md.push('\n');
+        }
+        md.push('\n');
     }
     md
 }

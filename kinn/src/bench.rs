@@ -14,18 +14,19 @@ use unbolt_kinematics::{Pose, Tolerance};
 use unbolt_store::{RunDir, RunState};
 
 use crate::accuracy::Accuracy;
-use crate::config::{KinnConfig, LossKind};
-use crate::ddpg::{DdpgConfig, train_ddpg};
+use crate::config::{KinnConfig, LossKind, TrainConfig};
+use crate::ddpg::{DdpgConfig, DdpgSummary, train_ddpg};
 use crate::error::{Error, Result};
 use crate::inference::KinnModel;
 use crate::search::{SearchConfig, query_seed, random_jacobian_search, random_search};
 use crate::seeded::{
     ConstantSeed, Pipeline, SeedKind, Start, TrainingSolutions, choose_constant, exact_stop,
 };
-use crate::supervised::{AnnConfig, train_ann};
+use crate::supervised::{AnnConfig, AnnSummary, ann_data, fit_ann};
 use crate::targets::sample_targets;
 use crate::timing::{Timing, TimingConfig, measure};
-use crate::training::{TrainObserver, TrainOutcome, Trained, train, training_targets};
+use crate::training::{TrainObserver, TrainOutcome, Trained, train, training_targets, validate};
+use crate::tuning::{Trial, Tuned, TuningConfig, tune};
 use unbolt_cards::kinn::FrameKind;
 use unbolt_cards::kinn::OrientationInput;
 use unbolt_cards::kinn::Scenario;
@@ -64,6 +65,8 @@ pub struct Fig8Config {
     pub ann: AnnConfig,
     /// DDPG.
     pub ddpg: DdpgConfig,
+    /// The learned baselines' hyper-parameter search.
+    pub tuning: TuningConfig,
     /// Ablation runs (`[[ablation]]`): KINN configs with one setting changed.
     pub ablation: Vec<Variant>,
 }
@@ -84,6 +87,7 @@ impl Default for Fig8Config {
             rs_jacobian: SearchConfig::default(),
             ann: AnnConfig::default(),
             ddpg: DdpgConfig::default(),
+            tuning: TuningConfig::default(),
             ablation: Vec::new(),
         }
     }
@@ -200,6 +204,7 @@ impl Fig8Config {
                 });
             }
         }
+        cfg.tuning.validate(path)?;
         if cfg.queries == 0 {
             return Err(Error::InvalidValue {
                 path: path.to_path_buf(),
@@ -348,6 +353,9 @@ pub struct Fig8Report {
     /// KINN + K LM against the other starts at equal success.
     #[serde(default)]
     pub speed: Vec<SpeedComparison>,
+    /// The hyper-parameter searches of the learned baselines.
+    #[serde(default)]
+    pub tuning: Vec<TuningRow>,
     /// The KINN training runs.
     pub training: Vec<TrainingRow>,
     /// Wall time of the KINN training phase (all main scenarios; parallel if configured),
@@ -357,6 +365,95 @@ pub struct Fig8Report {
     pub total_wall_s: f64,
     /// Threads rayon used.
     pub threads: usize,
+}
+
+/// One learned baseline's hyper-parameter search on one scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TuningRow {
+    /// Method (`ANN`, `DDPG`).
+    pub method: String,
+    /// Scenario.
+    pub scenario: Scenario,
+    /// Every trial, learning rate major.
+    pub trials: Vec<Trial>,
+    /// The winning trial.
+    pub pick: usize,
+    /// Updates of the winner's final training.
+    pub updates: usize,
+    /// Wall time of the trials, seconds.
+    pub search_wall_s: f64,
+    /// Reused from a finished search of the same config and code.
+    pub reused: bool,
+    /// The search's run directory.
+    pub run_dir: PathBuf,
+}
+
+impl TuningRow {
+    fn of<S>(method: &str, scenario: Scenario, tuned: &Tuned<S>) -> Self {
+        Self {
+            method: method.to_string(),
+            scenario,
+            trials: tuned.trials.clone(),
+            pick: tuned.pick,
+            updates: tuned.updates,
+            search_wall_s: tuned.search_wall_s,
+            reused: tuned.reused,
+            run_dir: tuned.run_dir.clone(),
+        }
+    }
+}
+
+/// The text a baseline's search run is keyed by: the scenario's KINN config, the baseline's
+/// settings, the grid, the seed and the final budget.
+fn search_config<B: Serialize>(
+    kcfg: &KinnConfig,
+    method: &str,
+    baseline: &B,
+    tuning: &TuningConfig,
+    seed: u64,
+    updates: usize,
+) -> Result<String> {
+    #[derive(Serialize)]
+    struct Search<'a, B> {
+        method: &'a str,
+        seed: u64,
+        final_updates: usize,
+        tuning: &'a TuningConfig,
+        baseline: &'a B,
+    }
+    let search = toml::to_string(&Search {
+        method,
+        seed,
+        final_updates: updates,
+        tuning,
+        baseline,
+    })
+    .map_err(|e| Error::Model {
+        path: PathBuf::from("fig8 config"),
+        reason: format!("serialising the {method} search: {e}"),
+    })?;
+    Ok(format!("{search}\n[kinn]\n{}", kcfg.to_toml()?))
+}
+
+/// Announces a search trial (`i` from 1) or, with `i` = 0, the winner's final training.
+fn trial_phase(
+    observer: &dyn BenchObserver,
+    scenario: Scenario,
+    method: &str,
+    i: usize,
+    n: usize,
+    lr: f64,
+    batch: usize,
+) {
+    if i == 0 {
+        observer.phase(&format!(
+            "{scenario}: {method} winner (learning rate {lr:e}, batch {batch}) at the full budget"
+        ));
+    } else {
+        observer.phase(&format!(
+            "{scenario}: {method} trial {i}/{n} (learning rate {lr:e}, batch {batch})"
+        ));
+    }
 }
 
 /// Progress of the benchmark, for the binary's bars and logs.
@@ -602,6 +699,7 @@ pub fn run_fig8(
     let mut seeded = Vec::new();
     let mut seeds = Vec::new();
     let mut speed = Vec::new();
+    let mut tuning = Vec::new();
     for (index, (kcfg, trained)) in configs.iter().zip(&models).enumerate() {
         let scenario = kcfg.scenario;
         let robot = kcfg.robot();
@@ -814,15 +912,71 @@ pub fn run_fig8(
             rows.push(search_row);
         }
 
-        observer.phase(&format!("{scenario}: ANN"));
-        let (ann, ann_summary) = train_ann(
-            kcfg,
-            &cfg.ann,
-            seed::stream(cfg.seed, 0xA00 + index as u64),
-            device,
-            &mut |_, _| {},
+        observer.phase(&format!("{scenario}: ANN and DDPG hyper-parameter search"));
+        let validation = sample_targets(
+            &robot,
+            &kcfg.targets,
+            cfg.tuning.validation_targets,
+            seed::stream(cfg.seed, 0xF19_0000 + index as u64),
         )?;
-        let pipeline = network_pipeline(&ann);
+        let judge = |m: &KinnModel| validate(m, &validation);
+        let kinn_updates = kcfg.train.total_steps();
+        let grid_note = |method: &str, trials: &[Trial], pick: usize, updates: usize| {
+            let p = &trials[pick];
+            format!(
+                "{} (learning rate, batch) pairs tried at {} updates each, judged on {} \
+                 validation targets (not the evaluation targets): learning rate {:e}, batch {} \
+                 won ({} % at 5 mm/2°); {method} trained again at {updates} updates{}",
+                trials.len(),
+                cfg.tuning.trial_updates,
+                validation.len(),
+                p.lr,
+                p.batch,
+                p.validation
+                    .as_ref()
+                    .map_or("—".into(), |a| format!("{:.2}", 100.0 * a.success_coarse)),
+                if cfg.tuning.equal_budget {
+                    " (KINN's update budget on this scenario)"
+                } else {
+                    ""
+                }
+            )
+        };
+
+        let ann_seed = seed::stream(cfg.seed, 0xA00 + index as u64);
+        let ann_data = ann_data(kcfg, &cfg.ann, ann_seed)?;
+        let ann_updates = if cfg.tuning.equal_budget {
+            kinn_updates
+        } else {
+            cfg.ann.train.total_steps()
+        };
+        let resolved = search_config(kcfg, "ann", &cfg.ann, &cfg.tuning, ann_seed, ann_updates)?;
+        let tuned: Tuned<AnnSummary> = tune(
+            kcfg,
+            &cfg.tuning,
+            ann_updates,
+            &cfg.run_dir.join(format!(
+                "{}-ann-{}",
+                scenario.name(),
+                RunDir::tag(&resolved)
+            )),
+            &resolved,
+            device,
+            &mut |lr, batch, updates| {
+                let train = TrainConfig {
+                    epochs: 1,
+                    steps_per_epoch: updates,
+                    batch,
+                    lr,
+                    warmup_steps: cfg.ann.train.warmup_steps.min(updates / 10),
+                    ..cfg.ann.train.clone()
+                };
+                fit_ann(kcfg, &ann_data, &train, ann_seed, device, &mut |_, _| {})
+            },
+            &judge,
+            &|i, n, lr, batch| trial_phase(observer, scenario, "ANN", i, n, lr, batch),
+        )?;
+        let pipeline = network_pipeline(&tuned.model);
         let (solved, timing) = measure(&cfg.timing, cfg.single_queries, &targets, |p| {
             pipeline.solve(p)
         })?;
@@ -831,29 +985,62 @@ pub fn run_fig8(
             scenario,
             &outcomes(&solved),
             Some(timing),
-            Some(ann_summary.train_wall_s),
+            Some(tuned.summary.train_wall_s),
             format!(
                 "same network and head as KINN, supervised on {} closed-form labels (consistent \
-                 branch{}), {} steps",
-                ann_summary.samples,
+                 branch{}); {}",
+                tuned.summary.samples,
                 if scenario == Scenario::SauWbc {
                     ""
                 } else {
                     "; rule base"
                 },
-                ann_summary.steps
+                grid_note("the winner", &tuned.trials, tuned.pick, tuned.updates)
             ),
         ));
+        tuning.push(TuningRow::of("ANN", scenario, &tuned));
 
-        observer.phase(&format!("{scenario}: DDPG"));
-        let (ddpg, ddpg_summary) = train_ddpg(
+        let ddpg_seed = seed::stream(cfg.seed, 0xD00 + index as u64);
+        let per = cfg.ddpg.updates_per_iteration.max(1);
+        let ddpg_updates = if cfg.tuning.equal_budget {
+            kinn_updates
+        } else {
+            cfg.ddpg.iterations * per
+        };
+        let resolved = search_config(
             kcfg,
+            "ddpg",
             &cfg.ddpg,
-            seed::stream(cfg.seed, 0xD00 + index as u64),
-            device,
-            &mut |_, _| {},
+            &cfg.tuning,
+            ddpg_seed,
+            ddpg_updates,
         )?;
-        let pipeline = network_pipeline(&ddpg);
+        let critic_ratio = cfg.ddpg.critic_lr / cfg.ddpg.actor_lr;
+        let tuned: Tuned<DdpgSummary> = tune(
+            kcfg,
+            &cfg.tuning,
+            ddpg_updates,
+            &cfg.run_dir.join(format!(
+                "{}-ddpg-{}",
+                scenario.name(),
+                RunDir::tag(&resolved)
+            )),
+            &resolved,
+            device,
+            &mut |lr, batch, updates| {
+                let ddpg = DdpgConfig {
+                    actor_lr: lr,
+                    critic_lr: lr * critic_ratio,
+                    batch,
+                    iterations: updates.div_ceil(per),
+                    ..cfg.ddpg.clone()
+                };
+                train_ddpg(kcfg, &ddpg, ddpg_seed, device, &mut |_, _| {})
+            },
+            &judge,
+            &|i, n, lr, batch| trial_phase(observer, scenario, "DDPG", i, n, lr, batch),
+        )?;
+        let pipeline = network_pipeline(&tuned.model);
         let (solved, timing) = measure(&cfg.timing, cfg.single_queries, &targets, |p| {
             pipeline.solve(p)
         })?;
@@ -862,17 +1049,19 @@ pub fn run_fig8(
             scenario,
             &outcomes(&solved),
             Some(timing),
-            Some(ddpg_summary.train_wall_s),
+            Some(tuned.summary.train_wall_s),
             format!(
                 "actor = KINN's network and head; buffer {} → {} after {} iterations of {} new \
-                 samples, {} updates each",
+                 samples, {per} updates each, critic learning rate {critic_ratio:.3}× the \
+                 actor's; {}",
                 cfg.ddpg.initial_buffer,
-                ddpg_summary.buffer,
-                ddpg_summary.iterations,
+                tuned.summary.buffer,
+                tuned.summary.iterations,
                 cfg.ddpg.per_iteration,
-                cfg.ddpg.updates_per_iteration
+                grid_note("the winner", &tuned.trials, tuned.pick, tuned.updates)
             ),
         ));
+        tuning.push(TuningRow::of("DDPG", scenario, &tuned));
     }
 
     // Ablation runs, all in parallel.
@@ -956,6 +1145,7 @@ pub fn run_fig8(
         seeded,
         seeds,
         speed,
+        tuning,
         training,
         kinn_training_wall_s,
         total_wall_s: started.elapsed().as_secs_f64(),

@@ -24,11 +24,12 @@ mod supervised;
 mod targets;
 mod timing;
 mod training;
+mod tuning;
 
 pub use accuracy::{Accuracy, percentile};
 pub use bench::{
     BenchObserver, Fig8Config, Fig8Report, MethodRow, Pick, ScenarioSeeds, SeededConfig, SeededRow,
-    SpeedComparison, TrainingRow, Variant, run_fig8,
+    SpeedComparison, TrainingRow, TuningRow, Variant, run_fig8,
 };
 /// The device type the API takes (burn's; the binary picks `Device::flex()`, the CPU).
 pub use burn::tensor::Device;
@@ -46,8 +47,8 @@ pub use publish::{Published, train_and_publish};
 pub use search::{SearchConfig, SearchResult, query_seed, random_jacobian_search, random_search};
 pub use seeded::{ConstantSeed, SeedKind};
 pub use supervised::{
-    AnnConfig, AnnSummary, action_row, action_tensor, action_width, canonical_branch, label,
-    rule_base, train_ann,
+    AnnConfig, AnnData, AnnSummary, action_row, action_tensor, action_width, ann_data,
+    canonical_branch, fit_ann, label, rule_base, train_ann,
 };
 pub use targets::{Target, sample_targets};
 pub use timing::{Latency, Timing, TimingConfig};
@@ -55,3 +56,4 @@ pub use training::{
     EpochRecord, Quiet, TrainObserver, TrainOutcome, TrainSummary, Trained, encoder_for, head_for,
     mlp_spec, time_training_steps, train, training_targets, validate,
 };
+pub use tuning::{Trial, Tuned, TuningConfig, best_trial, tune};

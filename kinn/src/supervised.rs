@@ -221,20 +221,24 @@ pub fn action_tensor(head: &Head, out: &HeadTensors) -> Tensor<2> {
     Tensor::cat(cols, 1)
 }
 
-/// Trains the ANN baseline for a KINN config's scenario, targets, network and head.
-pub fn train_ann(
-    cfg: &KinnConfig,
-    ann: &AnnConfig,
-    seed: u64,
-    device: &Device,
-    on_step: &mut dyn FnMut(usize, usize),
-) -> Result<(KinnModel, AnnSummary)> {
+/// The ANN baseline's labelled targets: drawn by the scenario's sampler until `samples`
+/// canonical closed-form labels exist (labels can be missing near the boundary).
+#[derive(Debug, Clone)]
+pub struct AnnData {
+    /// (target, label) pairs.
+    pub samples: Vec<(Pose, Vec<f64>)>,
+    /// Targets drawn to get them.
+    pub drawn: usize,
+    /// Wall time of the drawing and labelling, seconds.
+    pub label_wall_s: f64,
+}
+
+/// Draws and labels the ANN baseline's training set (once per scenario: every trial of the
+/// hyper-parameter search trains on the same labels).
+pub fn ann_data(cfg: &KinnConfig, ann: &AnnConfig, seed: u64) -> Result<AnnData> {
     let started = Instant::now();
     let robot = cfg.robot();
     let scene = cfg.scene();
-    let head = head_for(cfg);
-    let spec = mlp_spec(cfg, &head);
-    // Draw targets until `samples` labels exist (labels can be missing near the boundary).
     let mut samples: Vec<(Pose, Vec<f64>)> = Vec::with_capacity(ann.samples);
     let mut drawn = 0usize;
     let mut round = 0u64;
@@ -262,6 +266,41 @@ pub fn train_ann(
         samples.truncate(ann.samples);
         round += 1;
     }
+    Ok(AnnData {
+        samples,
+        drawn,
+        label_wall_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// Trains the ANN baseline for a KINN config's scenario, targets, network and head.
+pub fn train_ann(
+    cfg: &KinnConfig,
+    ann: &AnnConfig,
+    seed: u64,
+    device: &Device,
+    on_step: &mut dyn FnMut(usize, usize),
+) -> Result<(KinnModel, AnnSummary)> {
+    let data = ann_data(cfg, ann, seed)?;
+    fit_ann(cfg, &data, &ann.train, seed, device, on_step)
+}
+
+/// Fits the ANN baseline to labelled targets with the optimisation `t` (its `pool` and
+/// `validation` are unused). The summary's wall time includes the labelling.
+pub fn fit_ann(
+    cfg: &KinnConfig,
+    data: &AnnData,
+    t: &TrainConfig,
+    seed: u64,
+    device: &Device,
+    on_step: &mut dyn FnMut(usize, usize),
+) -> Result<(KinnModel, AnnSummary)> {
+    let started = Instant::now();
+    let robot = cfg.robot();
+    let scene = cfg.scene();
+    let head = head_for(cfg);
+    let spec = mlp_spec(cfg, &head);
+    let samples = &data.samples;
     let identity = encoder_for(cfg, None);
     let fit: Vec<Vec<f64>> = samples
         .iter()
@@ -272,7 +311,7 @@ pub fn train_ann(
     let width = action_width(&head);
     let mut inputs = Vec::with_capacity(samples.len() * n_in);
     let mut labels = Vec::with_capacity(samples.len() * width);
-    for (pose, label) in &samples {
+    for (pose, label) in samples {
         let (_, shift) = encoder.encode_into(pose, &mut inputs);
         let mut values = label.clone();
         TargetFrame::to_network_values(&shift, &mut values, head.base_index());
@@ -282,7 +321,6 @@ pub fn train_ann(
     let ad = device.clone().autodiff();
     let mut mlp = Mlp::init(&spec, seed::stream(seed, 0xA_1000), 0, &ad);
     let mut optim = AdamConfig::new().init();
-    let t = &ann.train;
     let total = t.total_steps();
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed::stream(seed, 0xA_2000));
     let mut recent = Vec::new();
@@ -327,9 +365,9 @@ pub fn train_ann(
     );
     let summary = AnnSummary {
         samples: samples.len(),
-        drawn,
+        drawn: data.drawn,
         steps: total,
-        train_wall_s: started.elapsed().as_secs_f64(),
+        train_wall_s: data.label_wall_s + started.elapsed().as_secs_f64(),
         final_loss: recent.iter().sum::<f64>() / recent.len().max(1) as f64,
     };
     Ok((model, summary))
