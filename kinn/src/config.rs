@@ -1,6 +1,7 @@
 //! Training configs (`experiments/kinn/<scenario>.toml`): parsed into our own structs with
 //! defaults and unknown-key errors, validated, and written back resolved into run directories.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -62,6 +63,9 @@ pub struct ModelConfig {
     pub relative_base_m: f64,
     /// Append the target's wrist centre (in the network's frame) to the inputs.
     pub wrist_centre: bool,
+    /// Arm joints confined to a range, radians (`q2 = [-3.14159, 0.0]`): each leaves the network
+    /// through a bounded head inside it instead of the angle head (a branch prior; WBC only).
+    pub angle_ranges: BTreeMap<String, [f64; 2]>,
 }
 
 impl Default for ModelConfig {
@@ -74,6 +78,7 @@ impl Default for ModelConfig {
             frame: FrameKind::World,
             relative_base_m: 1.6,
             wrist_centre: false,
+            angle_ranges: BTreeMap::new(),
         }
     }
 }
@@ -226,6 +231,43 @@ impl KinnConfig {
         self.targets.robot(self.scenario)
     }
 
+    /// Checks `model.angle_ranges`: arm joints of the scenario's robot, each range finite,
+    /// non-empty and inside the joint's limits; none for DC (its network has no arm head).
+    fn validate_angle_ranges(&self, path: &Path) -> Result<()> {
+        let robot = self.robot();
+        let names = robot.joint_names();
+        let limits = robot.limits();
+        let arm = robot.arm().dof();
+        for (name, &[min, max]) in &self.model.angle_ranges {
+            let key = format!("model.angle_ranges.{name}");
+            let invalid = |expected: String| Error::InvalidValue {
+                path: path.to_path_buf(),
+                key: key.clone(),
+                found: format!("[{min}, {max}]"),
+                expected,
+            };
+            if self.scenario == Scenario::MauDc {
+                return Err(invalid(
+                    "nothing: the DC network answers the base only, it has no arm head".into(),
+                ));
+            }
+            let Some(i) = names[..arm].iter().position(|n| n == name) else {
+                return Err(invalid(format!(
+                    "an arm joint of the robot ({})",
+                    names[..arm].join(", ")
+                )));
+            };
+            let l = &limits[i];
+            if !(min.is_finite() && max.is_finite() && min < max && l.min <= min && max <= l.max) {
+                return Err(invalid(format!(
+                    "min < max inside the joint's limits [{}, {}]",
+                    l.min, l.max
+                )));
+            }
+        }
+        Ok(())
+    }
+
     /// Checks every value against its admissible range.
     pub fn validate(&self, path: &Path) -> Result<()> {
         let invalid = |key: &str, found: String, expected: &str| Error::InvalidValue {
@@ -256,6 +298,7 @@ impl KinnConfig {
                 "at least one hidden layer, every width positive",
             ));
         }
+        self.validate_angle_ranges(path)?;
         let t = &self.train;
         for (key, v) in [
             ("train.epochs", t.epochs),

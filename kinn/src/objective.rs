@@ -60,7 +60,11 @@ impl HeadTensors {
                     match entry.name.as_str() {
                         "x_c" => base_x = Some(v),
                         "y_c" => base_y = Some(v),
-                        _ => {}
+                        // An arm joint confined to a range.
+                        _ => {
+                            cos.push(v.clone().cos());
+                            sin.push(v.sin());
+                        }
                     }
                 }
                 HeadKind::Linear { scale } => {

@@ -19,8 +19,8 @@ use crate::objective::HeadTensors;
 use crate::targets::sample_targets;
 use crate::training::{encoder_for, head_for, mlp_spec};
 use unbolt_cards::kinn::TargetFrame;
-use unbolt_cards::kinn::{Head, HeadKind};
-use unbolt_cards::kinn::{PackScene, Scenario};
+use unbolt_cards::kinn::{Head, HeadEntry, HeadKind};
+use unbolt_cards::kinn::{Outcome, PackScene, Scenario};
 use unbolt_store::seed;
 
 /// Settings of the ANN baseline.
@@ -60,9 +60,15 @@ pub struct AnnSummary {
 /// The branch the labels use, chosen consistently: the branch of the UR home pose
 /// [0, −π/2, π/2, −π/2, −π/2, 0] — shoulder cos(q1 − φ) ≥ 0 (φ the wrist centre's azimuth in
 /// the arm base frame), elbow sin q3 ≥ 0, wrist sin q5 ≤ 0 — when it exists, else the first
-/// existing one in a fixed order of signatures (wrist flipped first, then elbow, then shoulder).
+/// existing one in a fixed order of signatures (wrist flipped first, then elbow, then shoulder);
+/// only branches `accept` takes count (the labels use the verified ones).
 /// `base` is the MAU's base pose.
-pub fn canonical_branch(robot: &Robot, base: Option<[f64; 3]>, target: &Pose) -> Option<[f64; 6]> {
+pub fn canonical_branch(
+    robot: &Robot,
+    base: Option<[f64; 3]>,
+    target: &Pose,
+    accept: &dyn Fn(&[f64; 6]) -> bool,
+) -> Option<[f64; 6]> {
     let (branches, world_from_arm_base) = match (robot.base(), base) {
         (Some(planar), Some(b)) => (
             robot.ik_analytic_from_base(target, b).ok()?,
@@ -97,7 +103,7 @@ pub fn canonical_branch(robot: &Robot, base: Option<[f64; 3]>, target: &Pose) ->
         branches
             .as_slice()
             .iter()
-            .find(|q| signature(q) == *wanted)
+            .find(|q| signature(q) == *wanted && accept(q))
             .copied()
     })
 }
@@ -131,23 +137,31 @@ pub fn rule_base(scene: &PackScene, target: &Pose) -> [f64; 3] {
 }
 
 /// The label of a target: the canonical SAU branch; for MAU WBC the rule base plus the
-/// canonical arm branch from it; for DC the rule base. `None` when the label does not exist
+/// canonical arm branch from it; for DC the rule base. `accept` judges a whole WBC
+/// configuration (the ANN takes those that pass the work cell's verification and fit the head). `None` when the label does not exist
 /// (unreachable from the rule base, or it breaks the keep-out).
 pub fn label(
     scenario: Scenario,
     robot: &Robot,
     scene: Option<&PackScene>,
     target: &Pose,
+    accept: &dyn Fn(&[f64]) -> bool,
 ) -> Option<Vec<f64>> {
     match scenario {
-        Scenario::SauWbc => canonical_branch(robot, None, target).map(|q| q.to_vec()),
+        Scenario::SauWbc => {
+            canonical_branch(robot, None, target, &|q| accept(q)).map(|q| q.to_vec())
+        }
         Scenario::MauWbc | Scenario::MauDc => {
             let scene = scene?;
             let base = rule_base(scene, target);
             if !verify_base(robot, base, target, &scene.work_cell()).is_empty() {
                 return None;
             }
-            let arm = canonical_branch(robot, Some(base), target)?;
+            let arm = canonical_branch(robot, Some(base), target, &|q| {
+                let mut c = q.to_vec();
+                c.extend(base);
+                scenario == Scenario::MauDc || accept(&c)
+            })?;
             Some(if scenario == Scenario::MauDc {
                 base.to_vec()
             } else {
@@ -165,12 +179,10 @@ pub fn action_row(head: &Head, values: &[f64]) -> Vec<f32> {
     let mut out = Vec::with_capacity(head.outputs + 2);
     for (entry, &v) in head.entries.iter().zip(values) {
         match entry.kind {
-            HeadKind::SinCos | HeadKind::Linear { .. } => {
-                out.extend([v.cos() as f32, v.sin() as f32]);
-            }
-            HeadKind::ScaledTanh { min, max } => {
+            HeadKind::ScaledTanh { min, max } if is_base_position(entry) => {
                 out.push(((v - (min + max) / 2.0) / ((max - min) / 2.0)) as f32);
             }
+            _ => out.extend([v.cos() as f32, v.sin() as f32]),
         }
     }
     out
@@ -180,11 +192,26 @@ pub fn action_row(head: &Head, values: &[f64]) -> Vec<f32> {
 pub fn action_width(head: &Head) -> usize {
     head.entries
         .iter()
-        .map(|e| match e.kind {
-            HeadKind::ScaledTanh { .. } => 1,
-            _ => 2,
-        })
+        .map(|e| if is_base_position(e) { 1 } else { 2 })
         .sum()
+}
+
+/// Whether every arm joint of a configuration (in head order) lies inside its bounded head's
+/// range (the base's entries are bounded in the network's frame, not checked here).
+fn in_head_ranges(head: &Head, config: &[f64]) -> bool {
+    head.entries.iter().zip(config).all(|(e, &v)| match e.kind {
+        HeadKind::ScaledTanh { min, max } if !matches!(e.name.as_str(), "x_c" | "y_c") => {
+            (min..=max).contains(&v)
+        }
+        _ => true,
+    })
+}
+
+/// The base's x_c or y_c: the only entries the action keeps as a scaled value (angles, arm
+/// joints confined to a range among them, are (cos, sin)).
+fn is_base_position(entry: &HeadEntry) -> bool {
+    matches!(entry.kind, HeadKind::ScaledTanh { .. })
+        && matches!(entry.name.as_str(), "x_c" | "y_c")
 }
 
 /// The same representation of the network's outputs, differentiable (`[batch, width]`).
@@ -239,6 +266,8 @@ pub fn ann_data(cfg: &KinnConfig, ann: &AnnConfig, seed: u64) -> Result<AnnData>
     let started = Instant::now();
     let robot = cfg.robot();
     let scene = cfg.scene();
+    let cell = cfg.work_cell();
+    let head = head_for(cfg);
     let mut samples: Vec<(Pose, Vec<f64>)> = Vec::with_capacity(ann.samples);
     let mut drawn = 0usize;
     let mut round = 0u64;
@@ -253,7 +282,15 @@ pub fn ann_data(cfg: &KinnConfig, ann: &AnnConfig, seed: u64) -> Result<AnnData>
         drawn += targets.len();
         let labelled: Vec<(Pose, Vec<f64>)> = targets
             .par_iter()
-            .filter_map(|t| label(cfg.scenario, &robot, scene, &t.pose).map(|l| (t.pose, l)))
+            .filter_map(|t| {
+                let accept = |q: &[f64]| {
+                    in_head_ranges(&head, q)
+                        && Outcome::judge(&robot, &cell, q, &t.pose)
+                            .violations
+                            .is_empty()
+                };
+                label(cfg.scenario, &robot, scene, &t.pose, &accept).map(|l| (t.pose, l))
+            })
             .collect();
         if labelled.is_empty() {
             return Err(Error::Sampling {
@@ -384,7 +421,7 @@ mod tests {
         let targets = sample_targets(&robot, &TargetSpec::Workspace, 200, 1).unwrap();
         let mut kept = 0;
         for t in &targets {
-            if let Some(q) = label(Scenario::SauWbc, &robot, None, &t.pose) {
+            if let Some(q) = label(Scenario::SauWbc, &robot, None, &t.pose, &|_| true) {
                 kept += 1;
                 let (p, r) = unbolt_kinematics::pose_error(&robot.fk_unchecked(&q), &t.pose);
                 assert!(p < 1e-9 && r < 1e-9);
@@ -397,7 +434,7 @@ mod tests {
         let targets = sample_targets(&mau, &TargetSpec::Pack(scene.clone()), 200, 2).unwrap();
         let mut kept = 0;
         for t in &targets {
-            if let Some(q) = label(Scenario::MauWbc, &mau, Some(&scene), &t.pose) {
+            if let Some(q) = label(Scenario::MauWbc, &mau, Some(&scene), &t.pose, &|_| true) {
                 kept += 1;
                 let (p, r) = unbolt_kinematics::pose_error(&mau.fk_unchecked(&q), &t.pose);
                 assert!(p < 1e-9 && r < 1e-9);

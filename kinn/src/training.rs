@@ -340,7 +340,19 @@ pub fn head_for(cfg: &KinnConfig) -> Head {
     let robot = cfg.robot();
     let relative = (cfg.model.frame == FrameKind::Equivariant && robot.base().is_some())
         .then_some(cfg.model.relative_base_m);
-    Head::for_scenario(cfg.scenario, &robot, cfg.model.angle_head, relative)
+    let ranges: Vec<(String, [f64; 2])> = cfg
+        .model
+        .angle_ranges
+        .iter()
+        .map(|(name, range)| (name.clone(), *range))
+        .collect();
+    Head::for_scenario_ranged(
+        cfg.scenario,
+        &robot,
+        cfg.model.angle_head,
+        relative,
+        &ranges,
+    )
 }
 
 /// Trains (or resumes) the run in `run` for `cfg` on `device` (autodiff is enabled here).

@@ -328,7 +328,36 @@ fn fig8_smoke_writes_both_reports() {
         }
     }
     check_seeded_rows(&json);
+    // Each learned baseline was searched over the whole grid on every scenario, and the row's
+    // model is the winner trained at the scenario's KINN budget.
+    let tuning = json["tuning"].as_array().unwrap();
+    let grid = json["config"]["tuning"]["learning_rates"]
+        .as_array()
+        .unwrap()
+        .len()
+        * json["config"]["tuning"]["batches"]
+            .as_array()
+            .unwrap()
+            .len();
+    for scenario in ["sau-wbc", "mau-wbc", "mau-dc"] {
+        for method in ["ANN", "DDPG"] {
+            let t = tuning
+                .iter()
+                .find(|t| t["scenario"] == scenario && t["method"] == method)
+                .unwrap_or_else(|| panic!("no {method} search on {scenario}"));
+            let trials = t["trials"].as_array().unwrap();
+            assert_eq!(trials.len(), grid, "{t}");
+            let pick = &trials[t["pick"].as_u64().unwrap() as usize];
+            let best = |x: &serde_json::Value| x["validation"]["success_coarse"].as_f64();
+            assert!(
+                trials.iter().all(|x| best(x) <= best(pick)),
+                "the pick is not the best trial: {t}"
+            );
+            assert!(t["updates"].as_u64().unwrap() > 0, "{t}");
+        }
+    }
     let md = std::fs::read_to_string(reports.join("fig8.md")).unwrap();
+    assert!(md.contains("ANN search") && md.contains("DDPG search") && md.contains("95 % CI"));
     check_paper_cells(&md);
     // The report says plainly, from the measured rows, whether the network is faster.
     assert!(md.contains("## Is the network worth it?"), "{md}");
@@ -452,12 +481,18 @@ fn check_paper_cells(md: &str) {
     let mut scenario = "";
     let mut placed = Vec::new();
     let mut in_main_table = false;
+    let mut paper_col = 0;
     for line in md.lines() {
         if let Some(heading) = line.strip_prefix("## ") {
             scenario = heading;
         }
         if line.starts_with("| method |") {
             in_main_table = true;
+            paper_col = line
+                .split('|')
+                .map(str::trim)
+                .position(|c| c == "paper (%)")
+                .expect("a paper column");
             continue;
         }
         if !line.starts_with('|') {
@@ -466,11 +501,10 @@ fn check_paper_cells(md: &str) {
         if !in_main_table || line.starts_with("|---") {
             continue;
         }
-        // | method | success 5 mm/2° | paper | ...
         let cells: Vec<&str> = line.split('|').map(str::trim).collect();
-        match cells[3].parse::<f64>() {
+        match cells[paper_col].parse::<f64>() {
             Ok(v) => placed.push((scenario.to_string(), cells[1].to_string(), v)),
-            Err(_) => assert_eq!(cells[3], "—", "{line}"),
+            Err(_) => assert_eq!(cells[paper_col], "—", "{line}"),
         }
     }
     let kinn_9 = unbolt_eval::paper_value("fig8.kinn.9dof-wbc.success").unwrap();

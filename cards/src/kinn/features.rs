@@ -323,6 +323,20 @@ impl Head {
         angle_head: AngleHead,
         relative_base_m: Option<f64>,
     ) -> Self {
+        Self::for_scenario_ranged(scenario, robot, angle_head, relative_base_m, &[])
+    }
+
+    /// [`Head::for_scenario`] with some arm joints confined to a range: each named joint
+    /// leaves through a [`HeadKind::ScaledTanh`] inside its `[min, max]` instead of the angle
+    /// head, so the network can only answer inside it (a branch prior: the SAU's shoulder lift
+    /// kept to the half where the upper arm cannot reach into its pedestal).
+    pub fn for_scenario_ranged(
+        scenario: Scenario,
+        robot: &Robot,
+        angle_head: AngleHead,
+        relative_base_m: Option<f64>,
+        ranges: &[(String, [f64; 2])],
+    ) -> Self {
         let names = robot.joint_names();
         let limits = robot.limits();
         let mut entries = Vec::new();
@@ -344,9 +358,14 @@ impl Head {
         let arm = robot.arm().dof();
         if scenario != Scenario::MauDc {
             for i in 0..arm {
-                let kind = match angle_head {
-                    AngleHead::Sincos => HeadKind::SinCos,
-                    AngleHead::Linear => HeadKind::Linear { scale: PI },
+                let range = ranges.iter().find(|(name, _)| *name == names[i]);
+                let kind = match (range, angle_head) {
+                    (Some((_, [min, max])), _) => HeadKind::ScaledTanh {
+                        min: *min,
+                        max: *max,
+                    },
+                    (None, AngleHead::Sincos) => HeadKind::SinCos,
+                    (None, AngleHead::Linear) => HeadKind::Linear { scale: PI },
                 };
                 push(&mut entries, i, kind);
             }
