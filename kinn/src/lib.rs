@@ -4,8 +4,9 @@
 //! whole-body control, and an IK-solvability plus keep-out decoder for decoupled control. The
 //! crate also owns the baselines of Fig. 8 (random sampling, random sampling with Jacobian
 //! iteration, a supervised ANN, DDPG), the Fig. 8 benchmark and the export of trained models as
-//! `model.safetensors` + `card.json`. The burn-free half — card, encoding, head, solve
-//! pipeline — lives in `unbolt_cards::kinn`.
+//! `model.safetensors` + `card.json`. Beside the per-robot networks, `train_shared` trains the
+//! paper's own formulation: one network for both robots, told apart by the flag. The
+//! burn-free half — card, encoding, head, solve pipeline — lives in `unbolt_cards::kinn`.
 
 mod accuracy;
 mod bench;
@@ -20,6 +21,7 @@ mod objective;
 mod publish;
 mod search;
 mod seeded;
+mod shared;
 mod supervised;
 mod targets;
 mod timing;
@@ -45,6 +47,7 @@ pub use objective::{BatchTensors, HeadTensors, LossTerms, Objective};
 pub use publish::{Published, train_and_publish};
 pub use search::{SearchConfig, SearchResult, query_seed, random_jacobian_search, random_search};
 pub use seeded::{ConstantSeed, SeedKind};
+pub use shared::{SharedSummary, SharedTrained, paper_formulation, train_shared};
 pub use supervised::{
     AnnConfig, AnnSummary, action_row, action_tensor, action_width, canonical_branch, label,
     rule_base, train_ann,

@@ -147,9 +147,9 @@ pub enum TrainOutcome {
 }
 
 /// The data side of a run: normalisation, validation targets, the target pool.
-struct Data {
-    encoder: Encoder,
-    validation: Vec<Target>,
+pub(crate) struct Data {
+    pub(crate) encoder: Encoder,
+    pub(crate) validation: Vec<Target>,
     pool: Option<Rows>,
 }
 
@@ -226,30 +226,29 @@ fn batch_tensors(inputs: Vec<f32>, frames: Vec<f32>, n_in: usize, device: &Devic
 }
 
 impl Data {
-    /// Training batch `step`: drawn with replacement from the pool, or fresh targets when the
-    /// run has no pool.
-    fn batch(
+    /// Training batch `step` of `size` targets: drawn with replacement from the pool, or fresh
+    /// targets when the run has no pool.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn batch(
         &self,
         cfg: &KinnConfig,
         robot: &Robot,
         rng: &mut StdRng,
         step: usize,
+        size: usize,
         n_in: usize,
         device: &Device,
     ) -> Result<BatchTensors> {
-        let t = &cfg.train;
         let (inputs, frames) = match &self.pool {
             Some(pool) => {
-                let idx: Vec<usize> = (0..t.batch)
-                    .map(|_| rng.random_range(0..pool.len))
-                    .collect();
+                let idx: Vec<usize> = (0..size).map(|_| rng.random_range(0..pool.len)).collect();
                 pool.gather(&idx, n_in)
             }
             None => {
                 let targets = sample_targets(
                     robot,
                     &cfg.targets,
-                    t.batch,
+                    size,
                     seed::stream(cfg.seed, stream::FRESH + step as u64),
                 )?;
                 let poses: Vec<Pose> = targets.iter().map(|t| t.pose).collect();
@@ -261,21 +260,30 @@ impl Data {
     }
 
     fn new(cfg: &KinnConfig) -> Result<Self> {
-        let robot = cfg.robot();
-        let t = &cfg.train;
+        let normalisation = Normalisation::fit(&Self::normalisation_rows(cfg)?);
+        Self::with_encoder(cfg, encoder_for(cfg, Some(normalisation)))
+    }
+
+    /// Raw (unnormalised) features of the targets the input normalisation is fitted on.
+    pub(crate) fn normalisation_rows(cfg: &KinnConfig) -> Result<Vec<Vec<f64>>> {
         let fit = sample_targets(
-            &robot,
+            &cfg.robot(),
             &cfg.targets,
-            t.normalisation_fit,
+            cfg.train.normalisation_fit,
             seed::stream(cfg.seed, stream::NORMALISATION),
         )?;
         let identity = encoder_for(cfg, None);
-        let rows: Vec<Vec<f64>> = fit
+        Ok(fit
             .iter()
             .map(|target| identity.encode_raw(&target.pose).raw)
-            .collect();
-        let normalisation = Normalisation::fit(&rows);
-        let encoder = encoder_for(cfg, Some(normalisation));
+            .collect())
+    }
+
+    /// The validation targets and the pool of `cfg`, encoded with `encoder` (its
+    /// normalisation fitted elsewhere).
+    pub(crate) fn with_encoder(cfg: &KinnConfig, encoder: Encoder) -> Result<Self> {
+        let robot = cfg.robot();
+        let t = &cfg.train;
         let validation = sample_targets(
             &robot,
             &cfg.targets,
@@ -357,37 +365,18 @@ pub fn train(
     let train_device = device.clone().autodiff();
     let t = &cfg.train;
 
-    // An epoch is complete once its metrics row and its model checkpoint are both written: a
-    // checkpoint without its row (left by code that wrote the row last) is redone.
-    let written_rows = run.metrics_rows()?.len();
-    let resume = run
-        .latest_checkpoint(MODEL_EXT)?
-        .and_then(|(epoch, _)| epoch.min(written_rows.checked_sub(1)?).into())
-        .map(|epoch| (epoch, run.checkpoint_path(epoch, MODEL_EXT)))
-        .filter(|(_, path)| path.exists());
-    let (mut mlp, mut optim, start_epoch, mut rows, wall_before) = match resume {
-        Some((epoch, model_path)) => {
-            let bytes = std::fs::read(&model_path).map_err(Error::io(&model_path))?;
-            let weights = weights_from_safetensors(&bytes, &spec, &model_path)?;
-            let mlp = Mlp::from_weights(&spec, &weights, 0, &train_device)?;
-            let optim_path = run.checkpoint_path(epoch, OPTIM_EXT);
-            let optim_bytes = std::fs::read(&optim_path).map_err(Error::io(&optim_path))?;
+    let (mut mlp, mut optim, start_epoch, mut rows, wall_before) = match resume_point(run, &spec)? {
+        Some(r) => {
+            let mlp = Mlp::from_weights(&spec, &r.weights, 0, &train_device)?;
             let optim = AdamConfig::new()
                 .init()
-                .from_bytes(Bytes::from_bytes_vec(optim_bytes))
+                .from_bytes(Bytes::from_bytes_vec(r.optim))
                 .map_err(|e| Error::Model {
-                    path: optim_path.clone(),
+                    path: r.optim_path.clone(),
                     reason: format!("optimizer state: {e:?}"),
                 })?;
-            let mut rows = run.metrics_rows()?;
-            rows.truncate(epoch + 1);
-            let wall = rows
-                .last()
-                .and_then(|r| r.rsplit(',').next())
-                .and_then(|v| v.parse::<f64>().ok())
-                .unwrap_or(0.0);
-            tracing::info!("resuming {} after epoch {epoch}", run.path().display());
-            (mlp, optim, epoch + 1, rows, wall)
+            tracing::info!("resuming {} after epoch {}", run.path().display(), r.epoch);
+            (mlp, optim, r.epoch + 1, r.rows, r.wall_s)
         }
         None => (
             Mlp::init(
@@ -417,7 +406,7 @@ pub fn train(
         for s in 0..t.steps_per_epoch {
             let step = epoch * t.steps_per_epoch + s;
             lr = t.lr_at(step);
-            let batch = data.batch(cfg, &robot, &mut rng, step, n_in, &train_device)?;
+            let batch = data.batch(cfg, &robot, &mut rng, step, t.batch, n_in, &train_device)?;
             let raw = mlp.forward(batch.inputs.clone());
             let loss = objective.loss(&raw, &batch).total;
             let value = f64::from(loss.clone().into_scalar::<f32>());
@@ -444,19 +433,19 @@ pub fn train(
             validation,
             train_wall_s,
         };
-        // Optimizer state and the epoch's metrics row first: the model checkpoint marks a
-        // complete epoch. (Written after it, the row was lost to a kill between the two: the
-        // resumed run went on from the checkpoint and never wrote that epoch's row.)
         let optim_bytes = optim.into_bytes().map_err(|e| Error::Burn {
             context: "saving the optimizer state".into(),
             reason: format!("{e:?}"),
         })?;
-        write_atomic(&run.checkpoint_path(epoch, OPTIM_EXT), &optim_bytes)?;
         rows.push(record.csv_row());
-        run.write_metrics(METRICS_HEADER, &rows)?;
-        write_atomic(
-            &run.checkpoint_path(epoch, MODEL_EXT),
-            &weights_to_safetensors(&spec, &weights, None)?,
+        write_epoch(
+            run,
+            epoch,
+            &optim_bytes,
+            METRICS_HEADER,
+            &rows,
+            &spec,
+            &weights,
         )?;
         tracing::info!(
             "{} epoch {}/{}: loss {:.3e}, validation {:.2} % at 5 mm/2°, {:.2} % at 1 mm/0.1°",
@@ -484,14 +473,10 @@ pub fn train(
         // Killed after the last checkpoint, before publishing: the last row's loss (a NaN
         // here was written as `null` and the finished run no longer read back).
         None => {
-            let loss = rows
-                .last()
-                .and_then(|r| r.split(',').nth(3))
-                .and_then(|v| v.parse::<f64>().ok())
-                .ok_or_else(|| Error::Model {
-                    path: run.path().join("metrics.csv"),
-                    reason: "the last epoch's row has no loss to resume from".into(),
-                })?;
+            let loss = last_row_value(&rows, 3).ok_or_else(|| Error::Model {
+                path: run.path().join("metrics.csv"),
+                reason: "the last epoch's row has no loss to resume from".into(),
+            })?;
             (loss, validate(&model, &data.validation)?, wall_before)
         }
     };
@@ -513,6 +498,88 @@ pub fn train(
     })))
 }
 
+/// Where an interrupted run goes on from: its last complete epoch.
+pub(crate) struct Resume {
+    /// The last complete epoch (0-based).
+    pub(crate) epoch: usize,
+    /// The network's weights after it.
+    pub(crate) weights: Vec<(Vec<f32>, Vec<f32>)>,
+    /// The optimizer state after it (burn's bytes) and where they were read from.
+    pub(crate) optim: Vec<u8>,
+    pub(crate) optim_path: std::path::PathBuf,
+    /// The metrics rows up to and including it.
+    pub(crate) rows: Vec<String>,
+    /// Training wall time up to it (the rows' last column), seconds.
+    pub(crate) wall_s: f64,
+}
+
+/// The last complete epoch of `run` (a network of `spec`), if any. An epoch is complete once
+/// its metrics row and its model checkpoint are both written: a checkpoint without its row
+/// (left by code that wrote the row last) is redone.
+pub(crate) fn resume_point(run: &RunDir, spec: &MlpSpec) -> Result<Option<Resume>> {
+    let mut rows = run.metrics_rows()?;
+    let Some((epoch, model_path)) = run
+        .latest_checkpoint(MODEL_EXT)?
+        .and_then(|(epoch, _)| epoch.min(rows.len().checked_sub(1)?).into())
+        .map(|epoch| (epoch, run.checkpoint_path(epoch, MODEL_EXT)))
+        .filter(|(_, path)| path.exists())
+    else {
+        return Ok(None);
+    };
+    let bytes = std::fs::read(&model_path).map_err(Error::io(&model_path))?;
+    let weights = weights_from_safetensors(&bytes, spec, &model_path)?;
+    let optim_path = run.checkpoint_path(epoch, OPTIM_EXT);
+    let optim = std::fs::read(&optim_path).map_err(Error::io(&optim_path))?;
+    rows.truncate(epoch + 1);
+    let wall_s = rows
+        .last()
+        .and_then(|r| r.rsplit(',').next())
+        .and_then(|v| v.parse::<f64>().ok())
+        .unwrap_or(0.0);
+    Ok(Some(Resume {
+        epoch,
+        weights,
+        optim,
+        optim_path,
+        rows,
+        wall_s,
+    }))
+}
+
+/// Column `column` of the last metrics row, as a number.
+pub(crate) fn last_row_value(rows: &[String], column: usize) -> Option<f64> {
+    rows.last()
+        .and_then(|r| r.split(',').nth(column))
+        .and_then(|v| v.parse::<f64>().ok())
+}
+
+/// Writes what marks `epoch` of `run` complete: the optimizer state and the metrics rows
+/// first, the model checkpoint last. (Written after it, the row was lost to a kill between
+/// the two: the resumed run went on from the checkpoint and never wrote that epoch's row.)
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn write_epoch(
+    run: &RunDir,
+    epoch: usize,
+    optim: &[u8],
+    header: &str,
+    rows: &[String],
+    spec: &MlpSpec,
+    weights: &[(Vec<f32>, Vec<f32>)],
+) -> Result<()> {
+    write_atomic(&run.checkpoint_path(epoch, OPTIM_EXT), optim)?;
+    run.write_metrics(header, rows)?;
+    write_atomic(
+        &run.checkpoint_path(epoch, MODEL_EXT),
+        &weights_to_safetensors(spec, weights, None)?,
+    )?;
+    Ok(())
+}
+
+/// Path of the model checkpoint of `epoch` in `run`.
+pub(crate) fn model_checkpoint(run: &RunDir, epoch: usize) -> std::path::PathBuf {
+    run.checkpoint_path(epoch, MODEL_EXT)
+}
+
 /// Times the training step of `cfg` on `device` (autodiff is enabled here), as [`train`] runs
 /// it: `warmup` untimed steps, then `repeats` timed ones, each assembling its own batch (timed
 /// apart) and taking one Adam step on it at the configured peak learning rate. Builds the
@@ -531,12 +598,13 @@ pub fn time_training_steps(
     let data = Data::new(cfg)?;
     let robot = cfg.robot();
     let n_in = spec.inputs;
+    let size = cfg.train.batch;
     let rng = StdRng::seed_from_u64(seed::stream(cfg.seed, stream::EPOCH));
     let (assemble_s, (mut rng, _)) = time_steps(warmup, repeats, (rng, 0), |(mut rng, step)| {
-        data.batch(cfg, &robot, &mut rng, step, n_in, &train_device)?;
+        data.batch(cfg, &robot, &mut rng, step, size, n_in, &train_device)?;
         Ok::<_, Error>((rng, step + 1))
     })?;
-    let batch = data.batch(cfg, &robot, &mut rng, 0, n_in, &train_device)?;
+    let batch = data.batch(cfg, &robot, &mut rng, 0, size, n_in, &train_device)?;
     let mlp = Mlp::init(
         &spec,
         seed::stream(cfg.seed, stream::INIT),
@@ -564,7 +632,7 @@ pub fn time_training_steps(
 }
 
 /// A [`KinnModel`] on `device` (no autodiff) from weights.
-fn inference_model(
+pub(crate) fn inference_model(
     cfg: &KinnConfig,
     spec: &MlpSpec,
     head: &Head,
