@@ -22,6 +22,7 @@ use crate::search::{SearchConfig, query_seed, random_jacobian_search, random_sea
 use crate::seeded::{
     ConstantSeed, Pipeline, SeedKind, Start, TrainingSolutions, choose_constant, exact_stop,
 };
+use crate::shared::{paper_formulation, train_shared};
 use crate::supervised::{AnnConfig, AnnSummary, ann_data, fit_ann};
 use crate::targets::sample_targets;
 use crate::timing::{Timing, TimingConfig, measure};
@@ -67,6 +68,10 @@ pub struct Fig8Config {
     pub ddpg: DdpgConfig,
     /// The learned baselines' hyper-parameter search.
     pub tuning: TuningConfig,
+    /// The paper's own formulation (eq. 16–18: one network for the SAU and the MAU, told apart
+    /// by the flag; RPY input, world frame, squared loss) as rows of both whole-body
+    /// scenarios; absent: no such rows.
+    pub paper_formulation: Option<PaperFormulation>,
     /// Ablation runs (`[[ablation]]`): KINN configs with one setting changed.
     pub ablation: Vec<Variant>,
 }
@@ -88,6 +93,7 @@ impl Default for Fig8Config {
             ann: AnnConfig::default(),
             ddpg: DdpgConfig::default(),
             tuning: TuningConfig::default(),
+            paper_formulation: None,
             ablation: Vec::new(),
         }
     }
@@ -119,6 +125,15 @@ impl Default for SeededConfig {
             selection_targets: 256,
         }
     }
+}
+
+/// The paper-formulation rows (`[paper_formulation]`).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PaperFormulation {
+    /// Epochs (default: the SAU config's, the full budget); the schedule is the SAU config's
+    /// for both robots, the MAU keeps its targets, pool and validation.
+    pub epochs: Option<usize>,
 }
 
 /// One ablation run: a scenario's KINN config with some settings changed.
@@ -592,6 +607,116 @@ fn fallback_policy(scenario: Scenario, refine: Option<usize>) -> String {
             format!("{lm}where it fails, the verified closed-form branch nearest it")
         }
     }
+}
+
+/// The paper's formulation: one network trained for the SAU and the MAU together (eq. 16–18),
+/// judged on each scenario's evaluation targets like every other row, raw and through the
+/// deployed pipeline.
+fn paper_rows(
+    cfg: &Fig8Config,
+    paper: &PaperFormulation,
+    configs: &[KinnConfig],
+    device: &Device,
+    observer: &dyn BenchObserver,
+    rows: &mut Vec<MethodRow>,
+    training: &mut Vec<TrainingRow>,
+) -> Result<()> {
+    let find = |scenario: Scenario| {
+        configs
+            .iter()
+            .position(|c| c.scenario == scenario)
+            .ok_or_else(|| Error::InvalidValue {
+                path: PathBuf::from("fig8 config"),
+                key: "paper_formulation".into(),
+                found: "set".into(),
+                expected: format!(
+                    "`scenarios` listing both sau-wbc and mau-wbc (no {})",
+                    scenario.name()
+                ),
+            })
+    };
+    let (si, mi) = (find(Scenario::SauWbc)?, find(Scenario::MauWbc)?);
+    let mut sau = paper_formulation(&configs[si]);
+    if let Some(e) = paper.epochs {
+        sau.train.epochs = e;
+    }
+    let mut mau = paper_formulation(&configs[mi]);
+    mau.model.hidden = sau.model.hidden.clone();
+    mau.model.activation = sau.model.activation;
+    mau.train = TrainConfig {
+        pool: mau.train.pool,
+        validation: mau.train.validation,
+        normalisation_fit: mau.train.normalisation_fit,
+        ..sau.train.clone()
+    };
+    observer.phase("paper formulation: training one network for the SAU and the MAU");
+    let mut obs = observer.training("paper formulation");
+    let shared = train_shared(&sau, &mau, &cfg.run_dir, device, obs.as_mut())?;
+    training.push(TrainingRow {
+        scenario: Scenario::SauWbc,
+        label: "paper formulation (one network with mau-wbc)".into(),
+        orientation: sau.model.orientation,
+        run_dir: shared.run_dir.clone(),
+        train_wall_s: shared.summary.train_wall_s,
+        steps: shared.summary.steps,
+        parameters: shared.summary.parameters,
+        reused: shared.reused,
+    });
+    for (index, kcfg, trained) in [(si, &sau, &shared.sau), (mi, &mau, &shared.mau)] {
+        let scenario = kcfg.scenario;
+        observer.phase(&format!("{scenario}: paper formulation"));
+        let targets: Vec<Pose> = sample_targets(
+            &kcfg.robot(),
+            &kcfg.targets,
+            cfg.queries,
+            seed::stream(cfg.seed, 0xF18_0000 + index as u64),
+        )?
+        .into_iter()
+        .map(|t| t.pose)
+        .collect();
+        let what = format!(
+            "the paper's formulation: one network for the SAU and the MAU ({} parameters, \
+             {} steps of {} SAU + {} MAU targets), the eq. 16 flag telling them apart, RPY input, \
+             world frame, eq. 18's squared loss, no keep-out term, no joint confined to a range",
+            shared.summary.parameters,
+            shared.summary.steps,
+            shared.summary.sau_batch,
+            shared.summary.mau_batch
+        );
+        let raw = network_pipeline(&trained.model);
+        let (solved, timing) =
+            measure(&cfg.timing, cfg.single_queries, &targets, |p| raw.solve(p))?;
+        rows.push(row(
+            "KINN (paper formulation)",
+            scenario,
+            &outcomes(&solved),
+            Some(timing),
+            Some(shared.summary.train_wall_s),
+            format!("{what}; raw network output, verified in the work cell"),
+        ));
+        let deployed = Pipeline {
+            refine: Some(refine_options(cfg.refine_steps, exact_stop())),
+            fallback: true,
+            ..network_pipeline(&trained.model)
+        };
+        let (solved, timing) = measure(&cfg.timing, cfg.single_queries, &targets, |p| {
+            deployed.solve(p)
+        })?;
+        let repaired = solved.iter().filter(|s| s.repaired).count();
+        rows.push(row(
+            "KINN (paper formulation) + refine",
+            scenario,
+            &outcomes(&solved),
+            Some(timing),
+            Some(shared.summary.train_wall_s),
+            format!(
+                "{what}; {}; the fallback answered {repaired} of {} queries",
+                fallback_policy(scenario, Some(cfg.refine_steps)),
+                targets.len()
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Trains (or reuses a finished run of) one KINN config.
@@ -1137,6 +1262,18 @@ pub fn run_fig8(
             ),
         ));
         training.push(trow);
+    }
+
+    if let Some(paper) = &cfg.paper_formulation {
+        paper_rows(
+            cfg,
+            paper,
+            &configs,
+            device,
+            observer,
+            &mut rows,
+            &mut training,
+        )?;
     }
 
     Ok(Fig8Report {

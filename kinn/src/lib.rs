@@ -30,8 +30,8 @@ mod tuning;
 
 pub use accuracy::{Accuracy, percentile};
 pub use bench::{
-    BenchObserver, Fig8Config, Fig8Report, MethodRow, Pick, ScenarioSeeds, SeededConfig, SeededRow,
-    SpeedComparison, TrainingRow, TuningRow, Variant, run_fig8,
+    BenchObserver, Fig8Config, Fig8Report, MethodRow, PaperFormulation, Pick, ScenarioSeeds,
+    SeededConfig, SeededRow, SpeedComparison, TrainingRow, TuningRow, Variant, run_fig8,
 };
 /// The device type the API takes (burn's; the binary picks `Device::flex()`, the CPU).
 pub use burn::tensor::Device;

@@ -64,8 +64,9 @@ const PAIR: &str = "<shared KINN: the SAU and MAU configs>";
 /// A scenario config turned to the paper's formulation: RPY orientation input, world frame,
 /// no wrist-centre feature, eq. 18's squared loss and no keep-out term (eq. 18 has none; for
 /// the MAU this lets the pose error alone place the base, as the paper's WBC does, and the
-/// verification then reports where the base ends up in the pack). Everything else — targets,
-/// network, schedule — is left as the config says.
+/// verification then reports where the base ends up in the pack), and no joint confined to a
+/// range (the paper's head has no branch prior). Everything else — targets, network, schedule —
+/// is left as the config says.
 pub fn paper_formulation(cfg: &KinnConfig) -> KinnConfig {
     let mut c = cfg.clone();
     c.model.orientation = OrientationInput::Rpy;
@@ -73,6 +74,7 @@ pub fn paper_formulation(cfg: &KinnConfig) -> KinnConfig {
     c.model.wrist_centre = false;
     c.loss.kind = LossKind::Squared;
     c.loss.keep_out_weight = 0.0;
+    c.model.angle_ranges.clear();
     c
 }
 

@@ -319,7 +319,10 @@ fn fig8_smoke_writes_both_reports() {
         serde_json::from_str(&std::fs::read_to_string(reports.join("fig8.json")).unwrap()).unwrap();
     let rows = json["rows"].as_array().unwrap();
     for scenario in ["sau-wbc", "mau-wbc", "mau-dc"] {
-        for method in ["KINN", "RS", "RS + Jacobian", "ANN", "DDPG"] {
+        for method in ["KINN", "RS", "RS + Jacobian", "ANN", "DDPG"]
+            .into_iter()
+            .chain((scenario != "mau-dc").then_some("KINN (paper formulation)"))
+        {
             assert!(
                 rows.iter()
                     .any(|r| r["scenario"] == scenario && r["method"] == method),
