@@ -182,7 +182,8 @@ fn ci95(rate: f64, n: usize) -> String {
 /// winner marked.
 fn tuning_section(report: &Fig8Report, scenario: Scenario) -> String {
     let mut md = String::new();
-    for t in report.tuning.iter().filter(|t| t.scenario == scenario) {
+    for row in report.tuning.iter().filter(|t| t.scenario == scenario) {
+        let t = &row.search;
         let mut batches: Vec<usize> = t.trials.iter().map(|x| x.batch).collect();
         batches.sort_unstable();
         batches.dedup();
@@ -193,7 +194,7 @@ fn tuning_section(report: &Fig8Report, scenario: Scenario) -> String {
              (* the winner, trained again at {} updates; — diverged); {:.0} s of trials{}.\n\n\
              | learning rate |{}\n|---|{}\n",
             scenario.paper_label(),
-            t.method,
+            row.method,
             t.trials.first().map_or(0, |x| x.updates),
             t.updates,
             t.search_wall_s,

@@ -27,7 +27,7 @@ use crate::supervised::{AnnConfig, AnnSummary, ann_data, fit_ann};
 use crate::targets::sample_targets;
 use crate::timing::{Timing, TimingConfig, measure};
 use crate::training::{TrainObserver, TrainOutcome, Trained, train, training_targets, validate};
-use crate::tuning::{Trial, Tuned, TuningConfig, tune};
+use crate::tuning::{Search, Tuned, TuningConfig, tune};
 use unbolt_cards::kinn::FrameKind;
 use unbolt_cards::kinn::OrientationInput;
 use unbolt_cards::kinn::Scenario;
@@ -389,33 +389,9 @@ pub struct TuningRow {
     pub method: String,
     /// Scenario.
     pub scenario: Scenario,
-    /// Every trial, learning rate major.
-    pub trials: Vec<Trial>,
-    /// The winning trial.
-    pub pick: usize,
-    /// Updates of the winner's final training.
-    pub updates: usize,
-    /// Wall time of the trials, seconds.
-    pub search_wall_s: f64,
-    /// Reused from a finished search of the same config and code.
-    pub reused: bool,
-    /// The search's run directory.
-    pub run_dir: PathBuf,
-}
-
-impl TuningRow {
-    fn of<S>(method: &str, scenario: Scenario, tuned: &Tuned<S>) -> Self {
-        Self {
-            method: method.to_string(),
-            scenario,
-            trials: tuned.trials.clone(),
-            pick: tuned.pick,
-            updates: tuned.updates,
-            search_wall_s: tuned.search_wall_s,
-            reused: tuned.reused,
-            run_dir: tuned.run_dir.clone(),
-        }
-    }
+    /// The trials and the winner.
+    #[serde(flatten)]
+    pub search: Search,
 }
 
 /// The text a baseline's search run is keyed by: the scenario's KINN config, the baseline's
@@ -665,15 +641,7 @@ fn paper_rows(
     for (index, kcfg, trained) in [(si, &sau, &shared.sau), (mi, &mau, &shared.mau)] {
         let scenario = kcfg.scenario;
         observer.phase(&format!("{scenario}: paper formulation"));
-        let targets: Vec<Pose> = sample_targets(
-            &kcfg.robot(),
-            &kcfg.targets,
-            cfg.queries,
-            seed::stream(cfg.seed, 0xF18_0000 + index as u64),
-        )?
-        .into_iter()
-        .map(|t| t.pose)
-        .collect();
+        let targets = evaluation_targets(cfg, kcfg, index)?;
         let what = format!(
             "the paper's formulation: one network for the SAU and the MAU ({} parameters, \
              {} steps of {} SAU + {} MAU targets), the eq. 16 flag telling them apart, RPY input, \
@@ -683,40 +651,79 @@ fn paper_rows(
             shared.summary.sau_batch,
             shared.summary.mau_batch
         );
-        let raw = network_pipeline(&trained.model);
-        let (solved, timing) =
-            measure(&cfg.timing, cfg.single_queries, &targets, |p| raw.solve(p))?;
-        rows.push(row(
+        rows.extend(network_rows(
+            cfg,
             "KINN (paper formulation)",
-            scenario,
-            &outcomes(&solved),
-            Some(timing),
+            &trained.model,
+            &targets,
             Some(shared.summary.train_wall_s),
+            format!("{what}; "),
             format!("{what}; raw network output, verified in the work cell"),
-        ));
-        let deployed = Pipeline {
-            refine: Some(refine_options(cfg.refine_steps, exact_stop())),
-            fallback: true,
-            ..network_pipeline(&trained.model)
-        };
-        let (solved, timing) = measure(&cfg.timing, cfg.single_queries, &targets, |p| {
-            deployed.solve(p)
-        })?;
-        let repaired = solved.iter().filter(|s| s.repaired).count();
-        rows.push(row(
-            "KINN (paper formulation) + refine",
-            scenario,
-            &outcomes(&solved),
-            Some(timing),
-            Some(shared.summary.train_wall_s),
-            format!(
-                "{what}; {}; the fallback answered {repaired} of {} queries",
-                fallback_policy(scenario, Some(cfg.refine_steps)),
-                targets.len()
-            ),
-        ));
+        )?);
     }
     Ok(())
+}
+
+/// The evaluation targets of the `index`-th scenario: drawn by its own sampler from the
+/// benchmark's seed, the same for every row of the scenario (ablations and the paper's
+/// formulation included, whose configs keep the scenario's targets).
+fn evaluation_targets(cfg: &Fig8Config, kcfg: &KinnConfig, index: usize) -> Result<Vec<Pose>> {
+    Ok(sample_targets(
+        &kcfg.robot(),
+        &kcfg.targets,
+        cfg.queries,
+        seed::stream(cfg.seed, 0xF18_0000 + index as u64),
+    )?
+    .into_iter()
+    .map(|t| t.pose)
+    .collect())
+}
+
+/// A network's two rows: its raw answers (`label`) and the deployed pipeline around it
+/// (`label + refine`: K LM steps, then the verified fallback), on the same targets and harness.
+fn network_rows(
+    cfg: &Fig8Config,
+    label: &str,
+    model: &KinnModel,
+    targets: &[Pose],
+    train_s: Option<f64>,
+    refine_prefix: String,
+    raw_note: String,
+) -> Result<[MethodRow; 2]> {
+    let scenario = model.scenario();
+    let raw = network_pipeline(model);
+    let (solved, timing) = measure(&cfg.timing, cfg.single_queries, targets, |p| raw.solve(p))?;
+    let raw_row = row(
+        label,
+        scenario,
+        &outcomes(&solved),
+        Some(timing),
+        train_s,
+        raw_note,
+    );
+    let deployed = Pipeline {
+        refine: Some(refine_options(cfg.refine_steps, exact_stop())),
+        fallback: true,
+        ..network_pipeline(model)
+    };
+    let (solved, timing) = measure(&cfg.timing, cfg.single_queries, targets, |p| {
+        deployed.solve(p)
+    })?;
+    let repaired = solved.iter().filter(|s| s.repaired).count();
+    let refined = row(
+        &format!("{label} + refine"),
+        scenario,
+        &outcomes(&solved),
+        Some(timing),
+        train_s,
+        format!(
+            "{refine_prefix}the deployed pipeline: {}; the fallback answered {repaired} of {} \
+             queries",
+            fallback_policy(scenario, Some(cfg.refine_steps)),
+            targets.len()
+        ),
+    );
+    Ok([raw_row, refined])
 }
 
 /// Trains (or reuses a finished run of) one KINN config.
@@ -829,55 +836,26 @@ pub fn run_fig8(
         let scenario = kcfg.scenario;
         let robot = kcfg.robot();
         let cell = kcfg.work_cell();
-        let eval_seed = seed::stream(cfg.seed, 0xF18_0000 + index as u64);
         observer.phase(&format!("{scenario}: evaluation targets"));
-        let targets: Vec<Pose> = sample_targets(&robot, &kcfg.targets, cfg.queries, eval_seed)?
-            .into_iter()
-            .map(|t| t.pose)
-            .collect();
+        let targets = evaluation_targets(cfg, kcfg, index)?;
         let train_s = Some(trained.summary.train_wall_s);
 
         let solver = trained.model.solver();
 
         observer.phase(&format!("{scenario}: KINN"));
-        let raw = network_pipeline(&trained.model);
-        let (solved, timing) =
-            measure(&cfg.timing, cfg.single_queries, &targets, |p| raw.solve(p))?;
-        rows.push(row(
+        rows.extend(network_rows(
+            cfg,
             "KINN",
-            scenario,
-            &outcomes(&solved),
-            Some(timing),
+            &trained.model,
+            &targets,
             train_s,
+            String::new(),
             format!(
                 "raw network output, verified in the work cell (pose, limits, footprint, link \
                  capsules against the pack and the floor, self-collision); input {}",
                 kcfg.model.orientation.name()
             ),
-        ));
-        {
-            let deployed = Pipeline {
-                refine: Some(refine_options(cfg.refine_steps, exact_stop())),
-                fallback: true,
-                ..network_pipeline(&trained.model)
-            };
-            let (solved, timing) = measure(&cfg.timing, cfg.single_queries, &targets, |p| {
-                deployed.solve(p)
-            })?;
-            let repaired = solved.iter().filter(|s| s.repaired).count();
-            rows.push(row(
-                "KINN + refine",
-                scenario,
-                &outcomes(&solved),
-                Some(timing),
-                train_s,
-                format!(
-                    "the deployed pipeline: {}; the fallback answered {repaired} of {} queries",
-                    fallback_policy(scenario, Some(cfg.refine_steps)),
-                    targets.len()
-                ),
-            ));
-        }
+        )?);
         if scenario == Scenario::SauWbc {
             observer.phase(&format!("{scenario}: closed form"));
             let closed = |p: &[Pose]| -> Result<Vec<Outcome>> {
@@ -1046,12 +1024,13 @@ pub fn run_fig8(
         )?;
         let judge = |m: &KinnModel| validate(m, &validation);
         let kinn_updates = kcfg.train.total_steps();
-        let grid_note = |method: &str, trials: &[Trial], pick: usize, updates: usize| {
-            let p = &trials[pick];
+        let grid_note = |search: &Search| {
+            let (trials, updates) = (&search.trials, search.updates);
+            let p = &trials[search.pick];
             format!(
                 "{} (learning rate, batch) pairs tried at {} updates each, judged on {} \
                  validation targets (not the evaluation targets): learning rate {:e}, batch {} \
-                 won ({} % at 5 mm/2°); {method} trained again at {updates} updates{}",
+                 won ({} % at 5 mm/2°); the winner trained again at {updates} updates{}",
                 trials.len(),
                 cfg.tuning.trial_updates,
                 validation.len(),
@@ -1120,10 +1099,14 @@ pub fn run_fig8(
                 } else {
                     "; rule base"
                 },
-                grid_note("the winner", &tuned.trials, tuned.pick, tuned.updates)
+                grid_note(&tuned.search)
             ),
         ));
-        tuning.push(TuningRow::of("ANN", scenario, &tuned));
+        tuning.push(TuningRow {
+            method: "ANN".into(),
+            scenario,
+            search: tuned.search,
+        });
 
         let ddpg_seed = seed::stream(cfg.seed, 0xD00 + index as u64);
         let per = cfg.ddpg.updates_per_iteration.max(1);
@@ -1183,10 +1166,14 @@ pub fn run_fig8(
                 tuned.summary.buffer,
                 tuned.summary.iterations,
                 cfg.ddpg.per_iteration,
-                grid_note("the winner", &tuned.trials, tuned.pick, tuned.updates)
+                grid_note(&tuned.search)
             ),
         ));
-        tuning.push(TuningRow::of("DDPG", scenario, &tuned));
+        tuning.push(TuningRow {
+            method: "DDPG".into(),
+            scenario,
+            search: tuned.search,
+        });
     }
 
     // Ablation runs, all in parallel.
@@ -1232,15 +1219,7 @@ pub fn run_fig8(
     });
     for ((index, variant, c), t) in ablation.iter().zip(trained) {
         let (trained, trow) = t?;
-        let targets: Vec<Pose> = sample_targets(
-            &c.robot(),
-            &c.targets,
-            cfg.queries,
-            seed::stream(cfg.seed, 0xF18_0000 + *index as u64),
-        )?
-        .into_iter()
-        .map(|t| t.pose)
-        .collect();
+        let targets = evaluation_targets(cfg, c, *index)?;
         let pipeline = network_pipeline(&trained.model);
         let (solved, timing) = measure(&cfg.timing, cfg.single_queries, &targets, |p| {
             pipeline.solve(p)

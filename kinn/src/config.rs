@@ -386,6 +386,40 @@ mod tests {
     }
 
     #[test]
+    fn angle_ranges_name_the_joint_and_what_is_wrong() {
+        let path = Path::new("experiments/kinn/x.toml");
+        let ok = KinnConfig::from_toml("[model]\nangle_ranges = { q2 = [-3.0, 0.0] }\n", path);
+        assert!(ok.is_ok(), "{ok:?}");
+        for (text, wanted) in [
+            (
+                "[model]\nangle_ranges = { q9 = [-1.0, 0.0] }\n",
+                "an arm joint",
+            ),
+            (
+                "[model]\nangle_ranges = { q2 = [0.0, -1.0] }\n",
+                "min < max",
+            ),
+            (
+                "[model]\nangle_ranges = { q2 = [-9.0, 0.0] }\n",
+                "inside the joint's limits",
+            ),
+            (
+                "scenario = \"mau-dc\"\n[targets]\nkind = \"pack\"\n[model]\n\
+                 angle_ranges = { q2 = [-3.0, 0.0] }\n",
+                "no arm head",
+            ),
+        ] {
+            let err = KinnConfig::from_toml(text, path).unwrap_err().to_string();
+            assert!(
+                err.contains("x.toml")
+                    && err.contains("model.angle_ranges.")
+                    && err.contains(wanted),
+                "{err}"
+            );
+        }
+    }
+
+    #[test]
     fn schedule_warms_up_then_decays_to_the_final_rate() {
         let t = TrainConfig {
             epochs: 2,

@@ -142,18 +142,14 @@ pub fn best_trial(trials: &[Trial]) -> Option<usize> {
     best
 }
 
-/// What a search produced.
-#[derive(Debug, Clone)]
-pub struct Tuned<S> {
-    /// The winner trained at the full budget.
-    pub model: KinnModel,
-    /// Its training summary.
-    pub summary: S,
-    /// Every trial, in grid order.
+/// What a search found: its trials, the winner and where it ran.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Search {
+    /// Every trial, in grid order (learning rate major).
     pub trials: Vec<Trial>,
     /// The winning trial.
     pub pick: usize,
-    /// Updates of the final training.
+    /// Updates of the winner's final training.
     pub updates: usize,
     /// Wall time of the trials, seconds.
     pub search_wall_s: f64,
@@ -161,6 +157,17 @@ pub struct Tuned<S> {
     pub reused: bool,
     /// The search's run directory.
     pub run_dir: PathBuf,
+}
+
+/// What a search produced.
+#[derive(Debug, Clone)]
+pub struct Tuned<S> {
+    /// The winner trained at the full budget.
+    pub model: KinnModel,
+    /// Its training summary.
+    pub summary: S,
+    /// The trials and the winner.
+    pub search: Search,
 }
 
 /// What the search writes when it finishes.
@@ -206,12 +213,14 @@ pub fn tune<S: Serialize + DeserializeOwned>(
         return Ok(Tuned {
             model: load_model(kcfg, run.path(), device)?,
             summary: finished.summary,
-            trials: read_json(&run.path().join(TRIALS_FILE))?,
-            pick: finished.pick,
-            updates: finished.updates,
-            search_wall_s: finished.search_wall_s,
-            reused: true,
-            run_dir: run_dir.to_path_buf(),
+            search: Search {
+                trials: read_json(&run.path().join(TRIALS_FILE))?,
+                pick: finished.pick,
+                updates: finished.updates,
+                search_wall_s: finished.search_wall_s,
+                reused: true,
+                run_dir: run_dir.to_path_buf(),
+            },
         });
     }
     let trials_path = run.path().join(TRIALS_FILE);
@@ -275,12 +284,14 @@ pub fn tune<S: Serialize + DeserializeOwned>(
     Ok(Tuned {
         model,
         summary: finished.summary,
-        trials,
-        pick,
-        updates: full_updates,
-        search_wall_s,
-        reused: false,
-        run_dir: run_dir.to_path_buf(),
+        search: Search {
+            trials,
+            pick,
+            updates: full_updates,
+            search_wall_s,
+            reused: false,
+            run_dir: run_dir.to_path_buf(),
+        },
     })
 }
 

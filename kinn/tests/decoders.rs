@@ -6,11 +6,13 @@
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::{RngExt, SeedableRng};
 use unbolt_cards::kinn::{
-    PackScene, TargetSpec, footprint_corners, point_polygon_distance, polygon_distance,
+    AngleHead, Head, PackScene, Scenario, TargetSpec, footprint_corners, point_polygon_distance,
+    polygon_distance,
 };
 use unbolt_kinematics::{Pose, Robot, RobotKind};
 use unbolt_kinn::{
-    BaseBatch, FkDecoder, FrameBatch, KeepOutDecoder, SolvabilityDecoder, sample_targets,
+    BaseBatch, FkDecoder, FrameBatch, HeadTensors, KeepOutDecoder, SolvabilityDecoder,
+    sample_targets,
 };
 
 fn values(t: Tensor<2>) -> Vec<f32> {
@@ -278,4 +280,46 @@ fn keep_out_distances_are_exact_when_apart_and_negative_when_overlapping() {
         apart > 500 && overlapping > 500,
         "{apart} apart, {overlapping} overlapping"
     );
+}
+
+#[test]
+fn a_joint_confined_to_a_range_decodes_inside_it_and_as_the_card_reads_it() {
+    let robot = Robot::sau();
+    let (lo, hi) = (-std::f64::consts::PI, 0.0);
+    let ranges = vec![("q2".to_string(), [lo, hi])];
+    let head =
+        Head::for_scenario_ranged(Scenario::SauWbc, &robot, AngleHead::Sincos, None, &ranges);
+    // q2 takes one column instead of a (cos, sin) pair.
+    assert_eq!(head.outputs, 11);
+    let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+    let n = 64;
+    let raw: Vec<f32> = (0..n * head.outputs)
+        .map(|_| rng.random_range(-6.0f32..6.0))
+        .collect();
+    let device = Device::flex();
+    let tensors = HeadTensors::decode(
+        &head,
+        &Tensor::<2>::from_data(TensorData::new(raw.clone(), [n, head.outputs]), &device),
+    );
+    let cos: Vec<Vec<f32>> = tensors.cos.into_iter().map(values).collect();
+    let sin: Vec<Vec<f32>> = tensors.sin.into_iter().map(values).collect();
+    assert_eq!(cos.len(), 6);
+    for (row, r) in raw.chunks_exact(head.outputs).enumerate() {
+        let q = head.decode(r);
+        assert!(
+            (lo..=hi).contains(&q[1]),
+            "q2 = {} outside [{lo}, {hi}]",
+            q[1]
+        );
+        for j in 0..6 {
+            assert!(
+                (f64::from(cos[j][row]) - q[j].cos()).abs() < 1e-5,
+                "joint {j}"
+            );
+            assert!(
+                (f64::from(sin[j][row]) - q[j].sin()).abs() < 1e-5,
+                "joint {j}"
+            );
+        }
+    }
 }

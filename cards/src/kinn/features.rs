@@ -357,8 +357,8 @@ impl Head {
         };
         let arm = robot.arm().dof();
         if scenario != Scenario::MauDc {
-            for i in 0..arm {
-                let range = ranges.iter().find(|(name, _)| *name == names[i]);
+            for (i, joint) in names.iter().enumerate().take(arm) {
+                let range = ranges.iter().find(|(name, _)| name == joint);
                 let kind = match (range, angle_head) {
                     (Some((_, [min, max])), _) => HeadKind::ScaledTanh {
                         min: *min,
