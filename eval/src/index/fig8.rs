@@ -55,9 +55,13 @@ const TOLERANCES_MM: [f64; 3] = [5.0, 1.0, 0.01];
 pub(super) fn render(found: &[Input]) -> Result<Rendered> {
     let mut out = Rendered::default();
     out.body.push_str(
-        "Every method's configuration goes through the f64 forward kinematics and `verify` \
-         (joint limits, the MAU floor region; for DC the closed-form arm IK and the base \
-         keep-out) on targets none of them trained on. Success at 5 mm/2° (the paper's \
+        "Every method's configuration goes through `verify` in the scenario's work cell on \
+         targets none of them trained on: the tool pose (f64 forward kinematics), joint limits \
+         and the MAU floor region, the MAU footprint against the pack and the target's \
+         clearance, the UR10e's link capsules and the tool against the pack and the floor, and \
+         self-collision (for DC the closed-form arm from the predicted base). Reports measured \
+         before that judgement (their producer predates it) counted answers that only met the \
+         pose and the limits. Success at 5 mm/2° (the paper's \
          criterion), 1 mm/0.1° and 1e-5 m/1e-5 rad; time per query one at a time (*single*) and \
          in batches of 1024 (*batched*).\n",
     );
