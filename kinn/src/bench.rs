@@ -23,7 +23,7 @@ use crate::seeded::{
     ConstantSeed, Pipeline, SeedKind, Start, TrainingSolutions, choose_constant, exact_stop,
 };
 use crate::shared::{paper_formulation, train_shared};
-use crate::supervised::{AnnConfig, AnnSummary, ann_data, fit_ann};
+use crate::supervised::{AnnConfig, AnnData, AnnSummary, ann_data, fit_ann};
 use crate::targets::sample_targets;
 use crate::timing::{Timing, TimingConfig, measure};
 use crate::training::{TrainObserver, TrainOutcome, Trained, train, training_targets, validate};
@@ -1048,7 +1048,8 @@ pub fn run_fig8(
         };
 
         let ann_seed = seed::stream(cfg.seed, 0xA00 + index as u64);
-        let ann_data = ann_data(kcfg, &cfg.ann, ann_seed)?;
+        // Labelled once, by the first trial that trains (a reused search labels nothing).
+        let mut labels: Option<AnnData> = None;
         let ann_updates = if cfg.tuning.equal_budget {
             kinn_updates
         } else {
@@ -1075,7 +1076,13 @@ pub fn run_fig8(
                     warmup_steps: cfg.ann.train.warmup_steps.min(updates / 10),
                     ..cfg.ann.train.clone()
                 };
-                fit_ann(kcfg, &ann_data, &train, ann_seed, device, &mut |_, _| {})
+                let data = match labels.take() {
+                    Some(d) => d,
+                    None => ann_data(kcfg, &cfg.ann, ann_seed)?,
+                };
+                let fitted = fit_ann(kcfg, &data, &train, ann_seed, device, &mut |_, _| {});
+                labels = Some(data);
+                fitted
             },
             &judge,
             &|i, n, lr, batch| trial_phase(observer, scenario, "ANN", i, n, lr, batch),

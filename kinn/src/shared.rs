@@ -25,8 +25,8 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use burn::optim::{AdamConfig, GradientsParams};
-use burn::tensor::{Bytes, Device, Tensor};
+use burn::optim::GradientsParams;
+use burn::tensor::{Device, Tensor};
 use rand::SeedableRng;
 use rand::rngs::StdRng;
 use serde::{Deserialize, Serialize};
@@ -40,12 +40,11 @@ use crate::accuracy::Accuracy;
 use crate::config::{KinnConfig, LossKind};
 use crate::error::{Error, Result};
 use crate::inference::KinnModel;
-use crate::model::Mlp;
 use crate::objective::Objective;
 use crate::targets::Target;
 use crate::training::{
-    Data, EpochRecord, TrainObserver, TrainSummary, Trained, encoder_for, head_for,
-    inference_model, last_row_value, mlp_spec, model_checkpoint, resume_point, write_epoch,
+    Data, EpochRecord, Start, TrainObserver, TrainSummary, Trained, encoder_for, head_for,
+    inference_model, last_row_value, mlp_spec, model_checkpoint, start_or_resume, write_epoch,
 };
 
 /// Seed streams of the shared network (under the mix of both configs' seeds); each robot's
@@ -227,33 +226,18 @@ pub fn train_shared(
     let shared_seed = seed::mix64(sau.seed, mau.seed);
     let t = &sau.train;
 
-    let (mut mlp, mut optim, start_epoch, mut rows, wall_before) = match resume_point(&run, &spec)?
-    {
-        Some(r) => {
-            let mlp = Mlp::from_weights(&spec, &r.weights, 0, &train_device)?;
-            let optim = AdamConfig::new()
-                .init()
-                .from_bytes(Bytes::from_bytes_vec(r.optim))
-                .map_err(|e| Error::Model {
-                    path: r.optim_path.clone(),
-                    reason: format!("optimizer state: {e:?}"),
-                })?;
-            tracing::info!("resuming {} after epoch {}", dir.display(), r.epoch);
-            (mlp, optim, r.epoch + 1, r.rows, r.wall_s)
-        }
-        None => (
-            Mlp::init(
-                &spec,
-                seed::stream(shared_seed, stream::INIT),
-                0,
-                &train_device,
-            ),
-            AdamConfig::new().init(),
-            0,
-            Vec::new(),
-            0.0,
-        ),
-    };
+    let Start {
+        mut mlp,
+        mut optim,
+        epoch: start_epoch,
+        mut rows,
+        wall_s: wall_before,
+    } = start_or_resume(
+        &run,
+        &spec,
+        seed::stream(shared_seed, stream::INIT),
+        &train_device,
+    )?;
 
     let sau_data = Data::with_encoder(sau, sau_encoder.clone())?;
     let mau_data = Data::with_encoder(mau, mau_encoder.clone())?;

@@ -5,7 +5,7 @@
 use std::ops::ControlFlow;
 use std::time::Instant;
 
-use burn::optim::{AdamConfig, GradientsParams};
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::tensor::{Bytes, Device, Tensor, TensorData};
 use rand::rngs::StdRng;
 use rand::{RngExt, SeedableRng};
@@ -377,32 +377,18 @@ pub fn train(
     let train_device = device.clone().autodiff();
     let t = &cfg.train;
 
-    let (mut mlp, mut optim, start_epoch, mut rows, wall_before) = match resume_point(run, &spec)? {
-        Some(r) => {
-            let mlp = Mlp::from_weights(&spec, &r.weights, 0, &train_device)?;
-            let optim = AdamConfig::new()
-                .init()
-                .from_bytes(Bytes::from_bytes_vec(r.optim))
-                .map_err(|e| Error::Model {
-                    path: r.optim_path.clone(),
-                    reason: format!("optimizer state: {e:?}"),
-                })?;
-            tracing::info!("resuming {} after epoch {}", run.path().display(), r.epoch);
-            (mlp, optim, r.epoch + 1, r.rows, r.wall_s)
-        }
-        None => (
-            Mlp::init(
-                &spec,
-                seed::stream(cfg.seed, stream::INIT),
-                0,
-                &train_device,
-            ),
-            AdamConfig::new().init(),
-            0,
-            Vec::new(),
-            0.0,
-        ),
-    };
+    let Start {
+        mut mlp,
+        mut optim,
+        epoch: start_epoch,
+        mut rows,
+        wall_s: wall_before,
+    } = start_or_resume(
+        run,
+        &spec,
+        seed::stream(cfg.seed, stream::INIT),
+        &train_device,
+    )?;
 
     let data = Data::new(cfg)?;
     let robot = cfg.robot();
@@ -525,10 +511,56 @@ pub(crate) struct Resume {
     pub(crate) wall_s: f64,
 }
 
+/// Where a training run starts: its network, optimiser, first epoch to train, metrics rows and
+/// wall time so far.
+pub(crate) struct Start {
+    pub mlp: Mlp,
+    pub optim: ModuleOptimizer,
+    pub epoch: usize,
+    pub rows: Vec<String>,
+    pub wall_s: f64,
+}
+
+/// Restores a run of a network of `spec` after its last complete epoch ([`resume_point`]), or
+/// starts it fresh: weights from `init_seed`, a new Adam. `device` has autodiff.
+pub(crate) fn start_or_resume(
+    run: &RunDir,
+    spec: &MlpSpec,
+    init_seed: u64,
+    device: &Device,
+) -> Result<Start> {
+    Ok(match resume_point(run, spec)? {
+        Some(r) => {
+            let optim = AdamConfig::new()
+                .init()
+                .from_bytes(Bytes::from_bytes_vec(r.optim))
+                .map_err(|e| Error::Model {
+                    path: r.optim_path.clone(),
+                    reason: format!("optimizer state: {e:?}"),
+                })?;
+            tracing::info!("resuming {} after epoch {}", run.path().display(), r.epoch);
+            Start {
+                mlp: Mlp::from_weights(spec, &r.weights, 0, device)?,
+                optim,
+                epoch: r.epoch + 1,
+                rows: r.rows,
+                wall_s: r.wall_s,
+            }
+        }
+        None => Start {
+            mlp: Mlp::init(spec, init_seed, 0, device),
+            optim: AdamConfig::new().init(),
+            epoch: 0,
+            rows: Vec::new(),
+            wall_s: 0.0,
+        },
+    })
+}
+
 /// The last complete epoch of `run` (a network of `spec`), if any. An epoch is complete once
 /// its metrics row and its model checkpoint are both written: a checkpoint without its row
 /// (left by code that wrote the row last) is redone.
-pub(crate) fn resume_point(run: &RunDir, spec: &MlpSpec) -> Result<Option<Resume>> {
+fn resume_point(run: &RunDir, spec: &MlpSpec) -> Result<Option<Resume>> {
     let mut rows = run.metrics_rows()?;
     let Some((epoch, model_path)) = run
         .latest_checkpoint(MODEL_EXT)?
