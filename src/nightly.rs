@@ -215,6 +215,17 @@ impl NightlyConfig {
         let mut episodes = cfg.episodes.clone();
         episodes.models = cfg.models.clone();
         episodes.validate().map_err(|e| bad(e.to_string()))?;
+        for (key, name) in [
+            ("episodes.vision_family", &episodes.vision_family),
+            ("episodes.force_family", &episodes.force_family),
+        ] {
+            if name.contains('/') {
+                return Err(bad(format!(
+                    "{key} = `{name}`: the nightly job runs and retrains a family's current \
+                     version; name the family alone"
+                )));
+            }
+        }
         // A retraining config is named relative to the working directory, like every path.
         let mut retrain = BTreeMap::new();
         for (name, step) in cfg.steps() {

@@ -297,6 +297,33 @@ impl PoseMeasurement {
         Ok(())
     }
 
+    /// The model of the named components alone, in that order (a component it lacks is an
+    /// error naming it).
+    pub fn restrict(&self, components: &[&str]) -> Result<Self> {
+        let idx = components
+            .iter()
+            .map(|c| {
+                self.components
+                    .iter()
+                    .position(|x| x == c)
+                    .ok_or_else(|| Error::Fusion {
+                        sensor: "pose measurement".into(),
+                        reason: format!("has no component `{c}`"),
+                    })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Self {
+            components: components.iter().map(|c| c.to_string()).collect(),
+            gain: idx.iter().map(|&i| self.gain[i]).collect(),
+            offset: idx.iter().map(|&i| self.offset[i]).collect(),
+            noise: idx
+                .iter()
+                .map(|&i| idx.iter().map(|&j| self.noise[i][j]).collect())
+                .collect(),
+            samples: self.samples,
+        })
+    }
+
     /// The noise covariance of [`Self::invert`]'s measurement: noise / (gainᵢ gainⱼ).
     pub fn inverted_noise(&self) -> Vec<Vec<f64>> {
         let g = |i: usize| self.gain[i].max(Self::MIN_GAIN);
@@ -433,6 +460,13 @@ mod tests {
             ..m.clone()
         };
         assert!(ragged.check().is_err());
+        // Restricted to some components (in the order asked), it inverts them alike.
+        let yx = m.restrict(&["y", "x"]).unwrap();
+        assert_eq!(yx.components, ["y", "x"]);
+        assert_eq!(yx.invert(&[2e-3, 1.9e-3]), [z[1], z[0]]);
+        assert_eq!(yx.inverted_noise()[1][1], r[0][0]);
+        let err = m.restrict(&["x", "tilt_x"]).unwrap_err();
+        assert!(err.to_string().contains("tilt_x"), "{err}");
         let nan = PoseMeasurement {
             offset: vec![f64::NAN, 0.0],
             ..m

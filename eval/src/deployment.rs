@@ -37,6 +37,8 @@ pub struct DeploymentRow {
     pub executed_unverified: u64,
     /// Targets whose configuration failed the verification (never sent).
     pub refused: u64,
+    /// Points a retreat tried that the verification turned down (never sent).
+    pub retreat_points_refused: u64,
     /// Disturbances met (illumination, reflection, obstacle, slip, dropout).
     pub disturbances: u64,
     /// RRCR over the family's checks.
@@ -92,11 +94,12 @@ pub fn deployment_markdown(rows: &[DeploymentRow], how: &str) -> String {
     md.push_str(
         "\n## Families\n\n| family | readings | success | replans / ep. | primitives / ep. | \
          insertions missed | configurations sent | sent unverified | targets refused | \
-         disturbances | RRCR | wall |\n|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+         retreat points refused | disturbances | RRCR | wall |\n\
+         |---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     for r in rows {
         md.push_str(&format!(
-            "| {} | {} | {:.1} % ({}/{}) | {:.2} | {:.1} | {}/{} | {} | {} | {} | {} | {} | {:.0} s |\n",
+            "| {} | {} | {:.1} % ({}/{}) | {:.2} | {:.1} | {}/{} | {} | {} | {} | {} | {} | {} | {:.0} s |\n",
             r.family,
             r.readings,
             r.success_pct(),
@@ -109,6 +112,7 @@ pub fn deployment_markdown(rows: &[DeploymentRow], how: &str) -> String {
             r.executed,
             r.executed_unverified,
             r.refused,
+            r.retreat_points_refused,
             r.disturbances,
             r.rrcr.map_or("—".to_string(), |v| format!("{:.1} %", 100.0 * v)),
             r.wall_s,
@@ -142,6 +146,7 @@ mod tests {
             executed: 300,
             executed_unverified: 0,
             refused: 2,
+            retreat_points_refused: 1,
             disturbances: 12,
             rrcr: Some(0.99),
             wall_s: 12.0,

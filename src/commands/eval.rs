@@ -270,6 +270,12 @@ pub struct EvalFusionArgs {
     /// Model store with the current `vision` and `force` models.
     #[arg(long, default_value = "models")]
     models: PathBuf,
+    /// The vision model in --models: a family (its current version) or `family/version`.
+    #[arg(long, default_value = "vision")]
+    vision: String,
+    /// The force model in --models: a family (its current version) or `family/version`.
+    #[arg(long, default_value = "force")]
+    force: String,
     /// Episodes per row (single-screw packs, the §5.3 protocol).
     #[arg(long, default_value_t = 100)]
     episodes: usize,
@@ -305,6 +311,8 @@ fn eval_fusion(args: &EvalFusionArgs) -> Result<ExitCode> {
             episodes: args.episodes,
             seed: args.seed,
             models: args.models.clone(),
+            vision_family: args.vision.clone(),
+            force_family: args.force.clone(),
             ..LineRun::default()
         };
         settings.cell.fusion = fusion;
@@ -335,7 +343,7 @@ fn eval_fusion(args: &EvalFusionArgs) -> Result<ExitCode> {
         .map(|r| r["settings"]["models"].clone())
         .unwrap_or_default();
     let how = format!(
-        "Measured by `unbolt eval fusion --models {} --episodes {} --seed {} --distribution {}`: \
+        "Measured by `unbolt eval fusion --models {}{} --episodes {} --seed {} --distribution {}`: \
          {} single-screw episodes per row in the perceiving cell (`unbolt run --scenario line`), \
          the same packs, scenes and traces in each row; `{}` scenes; the vision model {} and the \
          force model {} (family/version, weights SHA-256 in the JSON). A head is captured when \
@@ -343,6 +351,7 @@ fn eval_fusion(args: &EvalFusionArgs) -> Result<ExitCode> {
          10 replans). Vision only: force exploration is off. Force only: the frames are read but \
          do not move the tool. The paper measured real tasks on the line; these are simulated.",
         args.models.display(),
+        crate::commands::run::perception_flags(&args.vision, &args.force),
         args.episodes,
         args.seed,
         args.distribution,
@@ -444,6 +453,7 @@ fn eval_deployment(args: &EvalDeploymentArgs) -> Result<ExitCode> {
                 executed: reach.iter().map(|c| c.executed).sum(),
                 executed_unverified: reach.iter().map(|c| c.executed_unverified).sum(),
                 refused: reach.iter().map(|c| c.refused).sum(),
+                retreat_points_refused: reach.iter().map(|c| c.retreat_points_refused).sum(),
                 disturbances: perception.iter().map(|c| d(&c.disturbed)).sum(),
                 rrcr: summary.rrcr,
                 wall_s: summary.wall_s,

@@ -104,6 +104,12 @@ pub struct CellModels {
     /// the exact solver.
     #[arg(long)]
     pub mau_kinn: Option<String>,
+    /// The vision model in --models: a family (its current version) or `family/version`.
+    #[arg(long, default_value = "vision")]
+    pub vision: String,
+    /// The force model in --models: a family (its current version) or `family/version`.
+    #[arg(long, default_value = "force")]
+    pub force: String,
 }
 
 impl CellModels {
@@ -113,6 +119,8 @@ impl CellModels {
             episodes,
             seed,
             models: self.models.clone(),
+            vision_family: self.vision.clone(),
+            force_family: self.force.clone(),
             ..LineRun::default()
         };
         s.reach.sau_kinn = self.sau_kinn.clone();
@@ -131,8 +139,21 @@ impl CellModels {
                 f.push_str(&format!(" {flag} {v}"));
             }
         }
+        f.push_str(&perception_flags(&self.vision, &self.force));
         f
     }
+}
+
+/// ` --vision V --force F` for the perception models that are not their family's current
+/// version (empty when both are).
+pub fn perception_flags(vision: &str, force: &str) -> String {
+    let mut f = String::new();
+    for (flag, v, family) in [("--vision", vision, "vision"), ("--force", force, "force")] {
+        if v != family {
+            f.push_str(&format!(" {flag} {v}"));
+        }
+    }
+    f
 }
 
 /// Runs `settings` into `out` behind a progress bar labelled `label`.
@@ -315,12 +336,14 @@ fn print_summary(summary: &RunSummary, out: &std::path::Path) {
         };
         println!(
             "kinematics: {} configurations sent, {} executed unverified (must be 0); {} targets \
-             verified, {} refused; KINN answered {} ({} repaired by the card's fallback, {} \
-             handed to the exact solver); {} base paths around the pack",
+             verified, {} refused ({} retreat points turned down besides); KINN answered {} ({} \
+             repaired by the card's fallback, {} handed to the exact solver); {} base paths \
+             around the pack",
             sum(|c| c.executed),
             sum(|c| c.executed_unverified),
             sum(|c| c.verified),
             sum(|c| c.refused),
+            sum(|c| c.retreat_points_refused),
             sum(|c| c.kinn_answers),
             sum(|c| c.kinn_repaired),
             sum(|c| c.kinn_failed),

@@ -784,4 +784,58 @@ fn a_retreat_of_the_multi_robot_family_moves_the_arm_and_eq_14_measures_what_was
         assert!(checked >= 1);
     }
     assert!(retreats >= 2, "{retreats} retreats sent");
+    // Points a retreat tried and gave up are not targets of the task: with the exact solver
+    // every target of these packs verifies, whatever the retreats turned down.
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for e in summary["episodes"].as_array().unwrap() {
+        assert_eq!(e["reach"]["refused"], 0, "{}", e["reach"]);
+        assert!(
+            e["reach"]["retreat_points_refused"].is_u64(),
+            "{}",
+            e["reach"]
+        );
+    }
+}
+
+#[test]
+fn a_pinned_model_version_runs_without_a_current_one_and_a_missing_one_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let store = dir.path().join("models");
+    for family in ["vision", "force"] {
+        let (from, to) = (perception_models().join(family), store.join(family));
+        std::fs::create_dir_all(to.join("v1")).unwrap();
+        for file in ["card.json", "model.safetensors"] {
+            std::fs::copy(from.join("v1").join(file), to.join("v1").join(file)).unwrap();
+        }
+    }
+    // No `current` in either family: only the pins can name what runs.
+    let fusion = |vision: &str, out: &str| {
+        unbolt(&[
+            "eval",
+            "fusion",
+            "--models",
+            path(&store),
+            "--vision",
+            vision,
+            "--force",
+            "force/v1",
+            "--episodes",
+            "1",
+            "--work",
+            path(&dir.path().join(out).join("runs")),
+            "--out",
+            path(&dir.path().join(out)),
+        ])
+    };
+    let stdout = ok(&fusion("vision/v1", "pinned"));
+    assert!(
+        stdout.contains("--vision vision/v1 --force force/v1"),
+        "{stdout}"
+    );
+    let missing = fusion("vision/v7", "missing");
+    assert!(!missing.status.success());
+    let err = crate::common::text(&missing.stderr);
+    assert!(err.contains("vision/v7"), "{err}");
+    assert!(!dir.path().join("missing/c4.md").exists());
 }

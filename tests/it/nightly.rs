@@ -333,6 +333,23 @@ fn bad_configs_exit_2_a_held_lock_and_a_failing_step_exit_1() {
         err.contains("typo.toml") && err.contains("min_new_row"),
         "{err}"
     );
+    // A pinned version: the night runs and retrains a family's current one, so exit 2.
+    let pinned = tmp.path().join("pinned.toml");
+    std::fs::write(
+        &pinned,
+        std::fs::read_to_string(&config).unwrap().replace(
+            "episodes = 6\n",
+            "episodes = 6\nvision_family = \"vision/v1\"\n",
+        ),
+    )
+    .unwrap();
+    let out = nightly(&pinned, "t");
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    let err = text(&out.stderr);
+    assert!(
+        err.contains("pinned.toml") && err.contains("vision/v1"),
+        "{err}"
+    );
     // A retraining config naming a metric the network does not have: exit 2.
     let retrain = tmp.path().join("retrain-vision.toml");
     let original = std::fs::read_to_string(&retrain).unwrap();

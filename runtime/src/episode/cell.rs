@@ -384,23 +384,23 @@ struct FusionStep<'i> {
     correction: [f64; 4],
 }
 
-/// How a network's reading of the filtered components becomes a measurement of them:
-/// (reading − offset) / gain, per component.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Reader {
-    gain: [f64; 4],
-    offset: [f64; 4],
-}
+/// How a network's reading of the filtered components becomes a measurement of them: through
+/// the card's measurement model restricted to them, or taken as it is.
+#[derive(Debug, Clone, PartialEq)]
+struct Reader(Option<PoseMeasurement>);
 
 impl Reader {
     /// Readings taken as unbiased measurements.
-    const IDENTITY: Self = Self {
-        gain: [1.0; 4],
-        offset: [0.0; 4],
-    };
+    const IDENTITY: Self = Self(None);
 
     fn measure(&self, reading: [f64; 4]) -> [f64; 4] {
-        std::array::from_fn(|i| (reading[i] - self.offset[i]) / self.gain[i])
+        match &self.0 {
+            Some(m) => {
+                let z = m.invert(&reading);
+                std::array::from_fn(|i| z[i])
+            }
+            None => reading,
+        }
     }
 }
 
@@ -409,43 +409,37 @@ impl Reader {
 /// inverted model's noise is then the sensor's), else as unbiased readings with the residual
 /// covariance.
 fn sensor(name: &str, heads: &PredicateHeads) -> Result<(PoseSensor, Reader)> {
-    let pick = |components: &[String], what: &str| -> Result<Vec<usize>> {
-        FUSED
-            .iter()
-            .map(|c| {
-                components
-                    .iter()
-                    .position(|x| x == c)
-                    .ok_or_else(|| Error::InvalidSetting {
-                        key: format!("{name} card {what}"),
-                        reason: format!("has no component `{c}`"),
-                    })
-            })
-            .collect()
-    };
-    let restrict = |matrix: &[Vec<f64>], idx: &[usize]| -> Vec<Vec<f64>> {
-        idx.iter()
-            .map(|&i| idx.iter().map(|&j| matrix[i][j]).collect())
-            .collect()
-    };
     match &heads.pose_measurement {
         Some(m) => {
-            m.check().map_err(|e| Error::InvalidSetting {
-                key: format!("{name} card pose measurement"),
-                reason: e.to_string(),
-            })?;
-            let idx = pick(&m.components, "pose measurement")?;
-            let reader = Reader {
-                gain: std::array::from_fn(|k| m.gain[idx[k]].max(PoseMeasurement::MIN_GAIN)),
-                offset: std::array::from_fn(|k| m.offset[idx[k]]),
-            };
-            let noise = restrict(&m.inverted_noise(), &idx);
-            Ok((PoseSensor::new(name, &FUSED, noise)?, reader))
+            let m =
+                m.check()
+                    .and_then(|()| m.restrict(&FUSED))
+                    .map_err(|e| Error::InvalidSetting {
+                        key: format!("{name} card pose measurement"),
+                        reason: e.to_string(),
+                    })?;
+            let noise = m.inverted_noise();
+            Ok((PoseSensor::new(name, &FUSED, noise)?, Reader(Some(m))))
         }
         None => {
             let covariance = &heads.residual_covariance;
-            let idx = pick(&covariance.components, "residual covariance")?;
-            let matrix = restrict(&covariance.matrix, &idx);
+            let idx = FUSED
+                .iter()
+                .map(|c| {
+                    covariance
+                        .components
+                        .iter()
+                        .position(|x| x == c)
+                        .ok_or_else(|| Error::InvalidSetting {
+                            key: format!("{name} card residual covariance"),
+                            reason: format!("has no component `{c}`"),
+                        })
+                })
+                .collect::<Result<Vec<_>>>()?;
+            let matrix = idx
+                .iter()
+                .map(|&i| idx.iter().map(|&j| covariance.matrix[i][j]).collect())
+                .collect();
             Ok((PoseSensor::new(name, &FUSED, matrix)?, Reader::IDENTITY))
         }
     }

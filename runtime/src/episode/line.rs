@@ -45,9 +45,9 @@ pub struct LineRun {
     pub proposer: String,
     /// The model store holding the vision and force models.
     pub models: PathBuf,
-    /// The vision family; its current version runs.
+    /// The vision model: a family (its current version runs) or `family/version`.
     pub vision_family: String,
-    /// The force family; its current version runs.
+    /// The force model: a family (its current version runs) or `family/version`.
     pub force_family: String,
     /// The perceiving cell.
     pub cell: CellConfig,
@@ -125,43 +125,48 @@ impl LineRun {
         episode_screws(self.screws, i)
     }
 
-    /// The directory of `family`'s current version in the model store.
-    fn current_model(&self, family: &str) -> Result<PathBuf> {
+    /// The directory of a model in the store: `family` names its current version,
+    /// `family/version` that version (which must exist).
+    fn model_dir(&self, name: &str) -> Result<PathBuf> {
         let store = ModelStore::new(&self.models);
-        let version = store
-            .current(family)?
-            .ok_or_else(|| Error::InvalidSetting {
-                key: "models".to_string(),
-                reason: format!(
-                    "{} has no current version of `{family}` (train and publish one first, e.g. \
-                 `unbolt train {family}`)",
-                    self.models.display()
-                ),
-            })?;
-        Ok(store.version_dir(family, &version))
+        if let Some((family, version)) = name.split_once('/') {
+            let dir = store.version_dir(family, version);
+            if !dir.join("card.json").is_file() {
+                return Err(Error::InvalidSetting {
+                    key: "models".to_string(),
+                    reason: format!(
+                        "{} has no model `{name}` (no {})",
+                        self.models.display(),
+                        dir.join("card.json").display()
+                    ),
+                });
+            }
+            return Ok(dir);
+        }
+        let version = store.current(name)?.ok_or_else(|| Error::InvalidSetting {
+            key: "models".to_string(),
+            reason: format!(
+                "{} has no current version of `{name}` (train and publish one first, e.g. \
+                 `unbolt train {name}`)",
+                self.models.display()
+            ),
+        })?;
+        Ok(store.version_dir(name, &version))
     }
 
-    /// Loads the current vision and force models.
+    /// Loads the vision and force models the settings name.
     pub fn perception(&self) -> Result<Perception> {
         Perception::load(
-            &self.current_model(&self.vision_family)?,
-            &self.current_model(&self.force_family)?,
+            &self.model_dir(&self.vision_family)?,
+            &self.model_dir(&self.force_family)?,
         )
     }
 
-    /// Loads the current KINN models the settings name (SAU, MAU).
+    /// Loads the KINN models the settings name (SAU, MAU).
     pub fn kinn(&self) -> Result<Kinn> {
         let load = |name: &Option<String>| -> Result<Option<Rc<KinnNet>>> {
             name.as_ref()
-                .map(|name| {
-                    let dir = match name.split_once('/') {
-                        Some((family, version)) => {
-                            ModelStore::new(&self.models).version_dir(family, version)
-                        }
-                        None => self.current_model(name)?,
-                    };
-                    Ok(Rc::new(KinnNet::load(&dir)?))
-                })
+                .map(|name| Ok(Rc::new(KinnNet::load(&self.model_dir(name)?)?)))
                 .transpose()
         };
         Ok(Kinn {

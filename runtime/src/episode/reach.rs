@@ -217,6 +217,10 @@ pub struct ReachCounts {
     pub verified: u64,
     /// Targets refused (their configuration failed a check; never sent).
     pub refused: u64,
+    /// Points a retreat tried and the verification turned down before one passed (or before
+    /// it gave up); not targets of the task, so not in `refused`.
+    #[serde(default)]
+    pub retreat_points_refused: u64,
     /// Configurations executed.
     pub executed: u64,
     /// Of those, configurations that failed the verification when executed (must be 0).
@@ -393,8 +397,20 @@ impl Reach {
         Some(nominal * pose_from_xyz_rpy([offset[0], offset[1], -lift, offset[2], offset[3], 0.0]))
     }
 
-    /// Solves and verifies `robot`'s configuration for `target` (nothing is sent).
+    /// Solves and verifies `robot`'s configuration for `target` (nothing is sent), counted as
+    /// a verified or a refused target.
     pub fn plan(&mut self, robot: &str, target: &Pose) -> Result<Planned> {
+        let planned = self.solve_and_verify(robot, target)?;
+        if planned.verified {
+            self.counts.verified += 1;
+        } else {
+            self.counts.refused += 1;
+        }
+        Ok(planned)
+    }
+
+    /// [`Reach::plan`] without counting the target.
+    fn solve_and_verify(&mut self, robot: &str, target: &Pose) -> Result<Planned> {
         let tolerance = self.config.tolerance();
         let refine = refine_options(self.config.refine_steps, Tolerance::EXACT);
         let step = self.config.path_step_m;
@@ -486,11 +502,6 @@ impl Reach {
             }
         }
         let verified = failed.is_empty();
-        if verified {
-            self.counts.verified += 1;
-        } else {
-            self.counts.refused += 1;
-        }
         Ok(Planned {
             robot: robot.to_string(),
             target: *target,
@@ -615,11 +626,13 @@ impl Reach {
         let mut last = None;
         for p in points {
             let target = pose_from_xyz_rpy([p[0], p[1], p[2], std::f64::consts::PI, 0.0, 0.0]);
-            let planned = self.plan(robot, &target)?;
+            let planned = self.solve_and_verify(robot, &target)?;
             if planned.verified {
+                self.counts.verified += 1;
                 self.execute(&planned)?;
                 return Ok(Some(planned));
             }
+            self.counts.retreat_points_refused += 1;
             last = Some(planned);
         }
         Ok(last)
