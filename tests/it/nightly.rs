@@ -521,3 +521,27 @@ fn the_shipped_smoke_configs_run_a_night_and_two_continual_iterations() {
     assert!(md.contains("| 0 | 131 | 81.68 % | 3.389 | 6 |"), "{md}");
     assert_eq!(store.versions("vision").unwrap(), start);
 }
+
+#[test]
+fn every_shipped_retraining_config_loads_and_gates_on_metrics_its_network_has() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("experiments/retrain");
+    let mut seen = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let file = entry.unwrap().path();
+        let name = file.file_name().unwrap().to_string_lossy().into_owned();
+        let cfg =
+            unbolt_predicates::RetrainConfig::load(&file).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let checked = if name.starts_with("vision") {
+            cfg.check_metrics::<unbolt_predicates::Vision>()
+        } else {
+            assert!(
+                name.starts_with("force"),
+                "{name}: neither vision nor force"
+            );
+            cfg.check_metrics::<unbolt_predicates::Force>()
+        };
+        checked.unwrap_or_else(|e| panic!("{name}: {e}"));
+        seen += 1;
+    }
+    assert!(seen >= 6, "{seen} configs in {}", dir.display());
+}
