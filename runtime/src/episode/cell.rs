@@ -304,6 +304,10 @@ pub struct PerceptionCounts {
     pub insertions: u64,
     /// Of those, insertions that missed the head.
     pub missed_insertions: u64,
+    /// Arrivals whose scene's own obstacle blocked the sleeve (an obstacle of the world until
+    /// clean_obs).
+    #[serde(default)]
+    pub scene_obstructed: u64,
     /// The disturbances met.
     #[serde(default)]
     pub disturbed: DisturbanceCounts,
@@ -337,9 +341,17 @@ struct Engagement {
     accepted: u32,
     /// An obstacle that appeared after arrival (until it is cleaned away).
     obstacle: Option<unbolt_sim::Obstacle>,
+    /// Frames of this engagement in which the network did not find the head: each next frame
+    /// is taken at the next exposure of [`EXPOSURE_BRACKET`].
+    looks_missed: usize,
     /// Its number within the episode (from 1), logged with every reading.
     number: u64,
 }
+
+/// Exposure factors a camera tries in turn after a frame in which the head was not found (a
+/// black-oxide head on a dark cover under dim light, a bright head in glare): the frame after
+/// the k-th miss is taken at `EXPOSURE_BRACKET[(k − 1) mod 4]` times the scene's exposure.
+pub const EXPOSURE_BRACKET: [f64; 4] = [2.5, 0.4, 6.0, 0.16];
 
 impl Engagement {
     /// The true offset of the screw from the tool now.
@@ -657,10 +669,18 @@ impl<'p> PerceivedCell<'p> {
                 filter,
                 accepted: 0,
                 obstacle: None,
+                looks_missed: 0,
                 number: self.arrivals,
             },
         );
         let key = (robot.to_string(), screw.to_string());
+        let p = self.world.bindings().predicates.clone();
+        if self.engaged[&key].scene.obstructed() {
+            // The scene's own clutter (a cable or a foam pad of the line) over the head blocks
+            // the sleeve as an obstacle of the world does, until clean_obs takes it away.
+            self.counts.scene_obstructed += 1;
+            self.inner.set_fact(self.atom(&p.clear, &[screw]), false);
+        }
         let rate = self.config.disturbances.obstacle;
         if let Some([u, v]) = self.disturbed("obstacle", rate) {
             // A cable across the head, over it: it blocks the sleeve.
@@ -679,7 +699,6 @@ impl<'p> PerceivedCell<'p> {
             if let Some(e) = self.engaged.get_mut(&key) {
                 e.obstacle = Some(cable);
             }
-            let p = self.world.bindings().predicates.clone();
             self.inner.set_fact(self.atom(&p.clear, &[screw]), false);
             self.log_disturbance(&key, "obstacle", 0, json!({"obstacle": cable}));
         }
@@ -814,6 +833,10 @@ impl<'p> PerceivedCell<'p> {
         if let Some(o) = engagement.obstacle {
             scene.obstacle = o;
         }
+        if engagement.looks_missed > 0 {
+            scene.sensor.exposure *=
+                EXPOSURE_BRACKET[(engagement.looks_missed - 1) % EXPOSURE_BRACKET.len()];
+        }
         scene.screw.x_m = offset[0];
         scene.screw.y_m = offset[1];
         scene.screw.tilt_x_rad = offset[2];
@@ -942,8 +965,12 @@ impl<'p> PerceivedCell<'p> {
         });
         let p = self.world.bindings().predicates.clone();
         if !found {
-            // No head in view: aim_v's effects are not observed.
+            // No head in view: aim_v's effects are not observed, and the next frame brackets
+            // the exposure.
             self.counts.pattern_missed += 1;
+            if let Some(e) = self.engaged.get_mut(&key) {
+                e.looks_missed += 1;
+            }
             self.inner
                 .set_fact(self.atom(&p.pattern, &[robot, screw]), false);
             self.inner
@@ -1207,6 +1234,7 @@ impl<'p> PerceivedCell<'p> {
                 && let Some(e) = self.engaged.get_mut(&(robot.clone(), screw.clone()))
             {
                 e.obstacle = None;
+                e.scene.obstacle = unbolt_sim::Obstacle::None;
             }
             if step.action == a.retreat {
                 let key = (robot, screw);

@@ -15,7 +15,7 @@ mod shading;
 pub use intrinsics::{CameraIntrinsics, D405_CROP_PX_1280, D405_FOCAL_PX_1280};
 pub use params::{
     AIM_DISTANCE_M, AIM_LATERAL_M, AIM_TILT_RAD, CoverEdge, CoverParams, DepthParams, EnvPatch,
-    Finish, Light, Obstacle, RustParams, SensorParams, Sticker, VisionParams,
+    Finish, Light, Obstacle, RustParams, SLEEVE_WALL_M, SensorParams, Sticker, VisionParams,
 };
 pub use sample::{
     generate_vision, generate_vision_spec, generate_vision_with, render_vision,

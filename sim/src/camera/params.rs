@@ -281,10 +281,20 @@ pub struct VisionParams {
     pub depth: Option<DepthParams>,
 }
 
+/// Radial clearance of the sleeve around the head (m): the wall that must pass an obstacle.
+pub const SLEEVE_WALL_M: f64 = 0.0025;
+
 impl VisionParams {
     /// The parameters a stored sample was generated from.
     pub fn of_sample(sample: &VisionSample) -> Result<Option<Self>> {
         crate::stored_params(&sample.sample_id, "vision", sample.generated.as_ref())
+    }
+
+    /// Whether the scene's obstacle blocks the sleeve on its way down to the head (the
+    /// `obstructed` label; the negation of `target_clear`).
+    pub fn obstructed(&self) -> bool {
+        let head_radius_m = self.class.head_radius_m() * self.head_scale;
+        self.obstacle.blocks_sleeve(head_radius_m + SLEEVE_WALL_M)
     }
 }
 

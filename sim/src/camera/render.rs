@@ -11,9 +11,6 @@ use crate::camera::params::{VisionParams, cover_from_camera};
 use crate::camera::sensor::expose;
 use crate::camera::shading::{PixelInfo, Scene};
 
-/// Radial clearance of the sleeve around the head (m), for the `obstructed` label.
-const SLEEVE_WALL_M: f64 = 0.0025;
-
 /// Fraction of the head's outline (a circle at 80 % of its height) that projects into the image.
 fn head_in_frame(p: &VisionParams, head: &Head) -> f64 {
     let camera_from_cover = cover_from_camera(&p.screw).inverse();
@@ -140,7 +137,7 @@ pub(super) fn render_scene(p: &VisionParams) -> Rendered {
             0.0
         },
         obstacle: p.obstacle.kind(),
-        obstructed: p.obstacle.blocks_sleeve(scene.head.radius + SLEEVE_WALL_M),
+        obstructed: p.obstructed(),
         obstacle_coverage: if head_px > 0 {
             (1.0 - visible_frac) as f32
         } else {

@@ -19,6 +19,7 @@ use std::f64::consts::{FRAC_PI_6, PI, TAU};
 
 use unbolt_datasets::{ForceLabels, ForceOutcome};
 
+use crate::camera::SLEEVE_WALL_M;
 use crate::force::params::ForceParams;
 use crate::noise::{gaussian, mix64};
 
@@ -33,8 +34,6 @@ const SEATED_ITERATIONS: usize = 6;
 const HEAD_ITERATIONS: usize = 3;
 /// Socket depth (m).
 const SOCKET_DEPTH_M: f64 = 0.006;
-/// Sleeve wall thickness (m).
-const SLEEVE_WALL_M: f64 = 0.0025;
 /// Head insertion into the socket that counts as seated (m): past the mouth chamfer and the
 /// head's own chamfer, so the flats are engaged.
 const SEATED_DEPTH_M: f64 = 0.0018;
