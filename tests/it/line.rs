@@ -839,3 +839,134 @@ fn a_pinned_model_version_runs_without_a_current_one_and_a_missing_one_is_named(
     assert!(err.contains("vision/v7"), "{err}");
     assert!(!dir.path().join("missing/c4.md").exists());
 }
+
+/// Twelve `line` episodes of seed 3, run once per test binary.
+fn twelve_line_episodes() -> &'static Path {
+    static RUN: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
+    let (_, out) = RUN.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("line");
+        ok(&unbolt(&[
+            "run",
+            "--scenario",
+            "line",
+            "--models",
+            path(perception_models()),
+            "--episodes",
+            "12",
+            "--seed",
+            "3",
+            "--out",
+            path(&out),
+        ]));
+        (dir, out)
+    });
+    out
+}
+
+#[test]
+fn a_frame_after_the_head_was_not_found_is_taken_at_the_next_exposure_of_the_bracket() {
+    let out = twelve_line_episodes();
+    let b64 = base64::engine::general_purpose::STANDARD;
+    let mean = |record: &EpisodeRecord, seq: u64| -> f64 {
+        let color = record
+            .topic("/camera/color")
+            .find(|m| u64::from(m.sequence) == seq)
+            .unwrap();
+        let png = b64.decode(color.data["data"].as_str().unwrap()).unwrap();
+        let rgb = RgbImage::from_png(&png).unwrap();
+        rgb.pixels.iter().map(|&v| f64::from(v)).sum::<f64>() / rgb.pixels.len() as f64
+    };
+    let mut pairs = 0;
+    for record in records(out, 12) {
+        let frames: Vec<_> = record.topic("/perception/vision").collect();
+        for (k, miss) in frames.iter().enumerate() {
+            let found = miss.data["symbols"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|s| s == "pattern");
+            // The first miss of an engagement: its next frame is at 2.5 × the exposure, the
+            // tool where it was (nothing was fused), so the image is brighter.
+            let engagement = &miss.data["engagement"];
+            let earlier_misses = frames[..k].iter().any(|f| {
+                f.data["engagement"] == *engagement
+                    && !f.data["symbols"]
+                        .as_array()
+                        .unwrap()
+                        .iter()
+                        .any(|s| s == "pattern")
+            });
+            if found || earlier_misses {
+                continue;
+            }
+            let Some(next) = frames[k + 1..]
+                .iter()
+                .find(|f| f.data["engagement"] == *engagement)
+            else {
+                continue;
+            };
+            let (before, after) = (
+                mean(&record, miss.data["color_sequence"].as_u64().unwrap()),
+                mean(&record, next.data["color_sequence"].as_u64().unwrap()),
+            );
+            assert!(after > 1.4 * before, "{before} → {after}");
+            pairs += 1;
+        }
+    }
+    assert!(pairs >= 1, "no engagement missed the head and looked again");
+}
+
+#[test]
+fn clutter_that_blocks_the_sleeve_is_cleaned_away_before_the_insertion() {
+    let out = twelve_line_episodes();
+    let mut blocked = 0;
+    for record in records(out, 12) {
+        let m = &record.messages;
+        let truth_of = |seq: u64| {
+            record
+                .topic("/sim/truth")
+                .find(|t| t.data["of"] == "/camera/color" && t.data["sequence"] == seq)
+                .map(|t| t.data["labels"].clone())
+                .unwrap()
+        };
+        let frames: Vec<(usize, serde_json::Value)> = m
+            .iter()
+            .enumerate()
+            .filter(|(_, x)| x.topic == "/perception/vision")
+            .map(|(k, x)| (k, truth_of(x.data["color_sequence"].as_u64().unwrap())))
+            .collect();
+        let Some((first, labels)) = frames.first() else {
+            continue;
+        };
+        if labels["obstructed"] != true {
+            continue;
+        }
+        // The frame shows the clutter blocking the sleeve: clean_obs runs before any
+        // insertion, and every frame after it shows the head clear.
+        blocked += 1;
+        let clean = m[*first..]
+            .iter()
+            .position(|x| {
+                x.topic == "/world/commands" && x.data["step"]["step"]["action"] == "clean_obs"
+            })
+            .map(|p| p + first)
+            .expect("a clean_obs after the blocked frame");
+        assert!(
+            !m[*first..clean]
+                .iter()
+                .any(|x| x.topic == "/cell/insertion"),
+            "an insertion went down into the clutter"
+        );
+        for (k, labels) in &frames {
+            if *k > clean {
+                assert_eq!(labels["obstructed"], false, "{labels}");
+                assert_eq!(labels["obstacle"], "none", "{labels}");
+            }
+        }
+    }
+    assert!(
+        blocked >= 1,
+        "no episode of seed 3 met clutter over the head"
+    );
+}

@@ -530,7 +530,8 @@ fn every_shipped_retraining_config_loads_and_gates_on_metrics_its_network_has() 
         let file = entry.unwrap().path();
         let name = file.file_name().unwrap().to_string_lossy().into_owned();
         let cfg =
-            unbolt_predicates::RetrainConfig::load(&file).unwrap_or_else(|e| panic!("{name}: {e}"));
+            <unbolt_predicates::RetrainConfig as unbolt_predicates::ExperimentConfig>::load(&file)
+                .unwrap_or_else(|e| panic!("{name}: {e}"));
         let checked = if name.starts_with("vision") {
             cfg.check_metrics::<unbolt_predicates::Vision>()
         } else {
