@@ -65,6 +65,10 @@ pub fn perception_models() -> &'static Path {
 }
 
 fn run_line(out: &Path, seed: &str) -> String {
+    run_line_episodes(out, seed, "3")
+}
+
+fn run_line_episodes(out: &Path, seed: &str, episodes: &str) -> String {
     ok(&unbolt(&[
         "run",
         "--scenario",
@@ -72,7 +76,7 @@ fn run_line(out: &Path, seed: &str) -> String {
         "--models",
         path(perception_models()),
         "--episodes",
-        "3",
+        episodes,
         "--seed",
         seed,
         "--out",
@@ -846,19 +850,7 @@ fn twelve_line_episodes() -> &'static Path {
     let (_, out) = RUN.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("line");
-        ok(&unbolt(&[
-            "run",
-            "--scenario",
-            "line",
-            "--models",
-            path(perception_models()),
-            "--episodes",
-            "12",
-            "--seed",
-            "3",
-            "--out",
-            path(&out),
-        ]));
+        run_line_episodes(&out, "3", "12");
         (dir, out)
     });
     out
