@@ -100,10 +100,12 @@
 
   ; Aim_V (both robots): visual fine positioning, tried first (rule 4). As in Fig. 4, with the
   ; robot's own pattern and alignment; (engaged ?r ?s) ties it to the screw the robot was sent
-  ; to.
+  ; to. Unlike Fig. 4 it also needs (target_clear ?s): a camera cannot estimate the pose of a
+  ; head an obstacle covers, so a known obstacle is cleaned away first (without it a planner may
+  ; put aim_v before clean_obs again after every failed look).
   (:action aim_v
     :parameters (?r - robot ?s - screw)
-    :precondition (and (available ?r) (engaged ?r ?s) (near_screw ?r ?s)
+    :precondition (and (available ?r) (engaged ?r ?s) (near_screw ?r ?s) (target_clear ?s)
                        (not (pattern ?r ?s)) (not (target_aim ?r ?s)))
     :effect (and (pattern ?r ?s) (above_screw ?r ?s) (target_aim ?r ?s)))
 
