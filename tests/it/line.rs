@@ -912,49 +912,40 @@ fn a_frame_after_the_head_was_not_found_is_taken_at_the_next_exposure_of_the_bra
 #[test]
 fn clutter_that_blocks_the_sleeve_is_cleaned_away_before_the_insertion() {
     let out = twelve_line_episodes();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let mut blocked = 0;
-    for record in records(out, 12) {
+    for (record, e) in records(out, 12)
+        .iter()
+        .zip(summary["episodes"].as_array().unwrap())
+    {
         let m = &record.messages;
-        let truth_of = |seq: u64| {
-            record
-                .topic("/sim/truth")
-                .find(|t| t.data["of"] == "/camera/color" && t.data["sequence"] == seq)
-                .map(|t| t.data["labels"].clone())
-                .unwrap()
+        let is = |x: &unbolt_runtime::episode::LoggedMessage, action: &str| {
+            x.topic == "/world/commands" && x.data["step"]["step"]["action"] == action
         };
-        let frames: Vec<(usize, serde_json::Value)> = m
-            .iter()
-            .enumerate()
-            .filter(|(_, x)| x.topic == "/perception/vision")
-            .map(|(k, x)| (k, truth_of(x.data["color_sequence"].as_u64().unwrap())))
-            .collect();
-        let Some((first, labels)) = frames.first() else {
-            continue;
-        };
-        if labels["obstructed"] != true {
-            continue;
-        }
-        // The frame shows the clutter blocking the sleeve: clean_obs runs before any
-        // insertion, and every frame after it shows the head clear.
-        blocked += 1;
-        let clean = m[*first..]
-            .iter()
-            .position(|x| {
-                x.topic == "/world/commands" && x.data["step"]["step"]["action"] == "clean_obs"
-            })
-            .map(|p| p + first)
-            .expect("a clean_obs after the blocked frame");
-        assert!(
-            !m[*first..clean]
-                .iter()
-                .any(|x| x.topic == "/cell/insertion"),
-            "an insertion went down into the clutter"
-        );
-        for (k, labels) in &frames {
-            if *k > clean {
-                assert_eq!(labels["obstructed"], false, "{labels}");
-                assert_eq!(labels["obstacle"], "none", "{labels}");
+        // No disturbance is on in this scenario: a frame that shows clutter over the head (the
+        // renderer's label) shows the scene the robot arrived at, and clean_obs runs before
+        // the next insertion.
+        for (k, t) in m.iter().enumerate() {
+            if t.topic != "/sim/truth"
+                || t.data["of"] != "/camera/color"
+                || t.data["labels"]["obstructed"] != true
+            {
+                continue;
             }
+            let clean = m[k..].iter().position(|x| is(x, "clean_obs"));
+            let insertion = m[k..].iter().position(|x| x.topic == "/cell/insertion");
+            assert!(
+                clean.is_some() && (insertion.is_none() || clean < insertion),
+                "an insertion went down into the clutter of {}",
+                t.data
+            );
+        }
+        if e["perception"]["scene_obstructed"].as_u64().unwrap() > 0 {
+            blocked += 1;
+            let clean = m.iter().position(|x| is(x, "clean_obs"));
+            let insertion = m.iter().position(|x| x.topic == "/cell/insertion");
+            assert!(clean.is_some() && (insertion.is_none() || clean < insertion));
         }
     }
     assert!(

@@ -251,6 +251,11 @@ impl ContingencyWorld {
         &self.screw_in_world
     }
 
+    /// Whether `atom` holds in the true state (not what the planner perceives).
+    pub fn holds(&self, atom: &Atom) -> bool {
+        self.truth.contains(atom)
+    }
+
     /// Makes an atom of the true state hold or not. A runtime that simulates what a primitive
     /// physically did (an insertion that missed the head, a head the camera did not find)
     /// corrects the scripted effects with it; the next observation shows the change.

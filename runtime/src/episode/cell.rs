@@ -1317,7 +1317,20 @@ impl StateSource for PerceivedCell<'_> {
         }
         // The scripted world decides what the symbolic preconditions allow; the physics
         // then corrects what the primitive really did.
-        self.inner.execute(command)?;
+        if let Err(refused) = self.inner.execute(command) {
+            // A look the world refuses (an obstacle over the head it did not know of) still
+            // took its frame: the camera saw what stopped it.
+            if let Command::Primitive { step, .. } = command
+                && step.step.action == self.world.bindings().actions.aim_vision
+                && let Some(screw) = step.step.args.get(1)
+            {
+                let clear = self.atom(&self.world.bindings().predicates.clear, &[screw]);
+                if !self.inner.holds(&clear) {
+                    self.primitive(&step.step).map_err(boxed)?;
+                }
+            }
+            return Err(refused);
+        }
         match command {
             Command::Primitive { step, .. } => self.primitive(&step.step).map_err(boxed)?,
             Command::Coordinate {
