@@ -510,18 +510,24 @@ fn revealed_troubles_are_handled_closed_loop_and_break_the_open_loop() {
     };
     let (closed, ledger, _) = contingency_episode(&w, &spec, &quiet, Gate::Enforce);
     assert!(closed.success, "{:#?}", closed.decisions);
-    // Recognize reveals the rust, aiming the obstacle; each blocks the next primitive and is
-    // replanned (this pack's mismatched head is the rusted one: the cut slots it for the
-    // mounted sleeve, so the mismatch never shows).
-    for revealed in ["(not (target_rust s1))", "(target_clear s2)"] {
-        assert!(
-            closed.decisions.iter().any(|d| matches!(
-                d,
-                Decision::PreconditionsFailed { unmet, .. } if unmet.iter().any(|u| u == revealed)
-            )),
-            "{revealed}"
-        );
-    }
+    // Recognize reveals the rust and blocks the next primitive; the obstacle stops the look
+    // itself (aim_v needs a clear target), which reveals it. Each is replanned (this pack's
+    // mismatched head is the rusted one: the cut slots it for the mounted sleeve, so the
+    // mismatch never shows).
+    assert!(closed.decisions.iter().any(|d| matches!(
+        d,
+        Decision::PreconditionsFailed { unmet, .. }
+            if unmet.iter().any(|u| u == "(not (target_rust s1))")
+    )));
+    assert!(
+        closed.decisions.iter().any(|d| matches!(
+            d,
+            Decision::PrimitiveFailed { action, error, .. }
+                if action.starts_with("(aim_v") && error.contains("(target_clear s2)")
+        )),
+        "{:#?}",
+        closed.decisions
+    );
     assert_eq!(closed.replans, 2);
     // The robots' live positions were checked at every observation and never came within δ;
     // the retreats before the SAU came in were checked too.
