@@ -270,12 +270,9 @@ pub struct EvalFusionArgs {
     /// Model store with the current `vision` and `force` models.
     #[arg(long, default_value = "models")]
     models: PathBuf,
-    /// The vision model in --models: a family (its current version) or `family/version`.
-    #[arg(long, default_value = "vision")]
-    vision: String,
-    /// The force model in --models: a family (its current version) or `family/version`.
-    #[arg(long, default_value = "force")]
-    force: String,
+    /// The perception models in --models.
+    #[command(flatten)]
+    perception: crate::commands::run::PerceptionModels,
     /// Episodes per row (single-screw packs, the §5.3 protocol).
     #[arg(long, default_value_t = 100)]
     episodes: usize,
@@ -311,10 +308,9 @@ fn eval_fusion(args: &EvalFusionArgs) -> Result<ExitCode> {
             episodes: args.episodes,
             seed: args.seed,
             models: args.models.clone(),
-            vision_family: args.vision.clone(),
-            force_family: args.force.clone(),
             ..LineRun::default()
         };
+        args.perception.apply(&mut settings);
         settings.cell.fusion = fusion;
         settings.cell.distribution = distribution;
         let out = args.work.join(mode);
@@ -351,7 +347,7 @@ fn eval_fusion(args: &EvalFusionArgs) -> Result<ExitCode> {
          10 replans). Vision only: force exploration is off. Force only: the frames are read but \
          do not move the tool. The paper measured real tasks on the line; these are simulated.",
         args.models.display(),
-        crate::commands::run::perception_flags(&args.vision, &args.force),
+        args.perception.flags(),
         args.episodes,
         args.seed,
         args.distribution,

@@ -104,12 +104,43 @@ pub struct CellModels {
     /// the exact solver.
     #[arg(long)]
     pub mau_kinn: Option<String>,
+    /// The perception models in --models.
+    #[command(flatten)]
+    pub perception: PerceptionModels,
+}
+
+/// The vision and force models a perceiving cell reads with, in its model store.
+#[derive(Debug, Args)]
+pub struct PerceptionModels {
     /// The vision model in --models: a family (its current version) or `family/version`.
     #[arg(long, default_value = "vision")]
     pub vision: String,
     /// The force model in --models: a family (its current version) or `family/version`.
     #[arg(long, default_value = "force")]
     pub force: String,
+}
+
+impl PerceptionModels {
+    /// Names them in `settings`.
+    pub fn apply(&self, settings: &mut LineRun) {
+        settings.vision_family = self.vision.clone();
+        settings.force_family = self.force.clone();
+    }
+
+    /// ` --vision V --force F` for those that are not their family's current version (empty
+    /// when both are).
+    pub fn flags(&self) -> String {
+        let mut f = String::new();
+        for (flag, v, family) in [
+            ("--vision", &self.vision, "vision"),
+            ("--force", &self.force, "force"),
+        ] {
+            if v != family {
+                f.push_str(&format!(" {flag} {v}"));
+            }
+        }
+        f
+    }
 }
 
 impl CellModels {
@@ -119,10 +150,9 @@ impl CellModels {
             episodes,
             seed,
             models: self.models.clone(),
-            vision_family: self.vision.clone(),
-            force_family: self.force.clone(),
             ..LineRun::default()
         };
+        self.perception.apply(&mut s);
         s.reach.sau_kinn = self.sau_kinn.clone();
         s.reach.mau_kinn = self.mau_kinn.clone();
         s
@@ -139,21 +169,9 @@ impl CellModels {
                 f.push_str(&format!(" {flag} {v}"));
             }
         }
-        f.push_str(&perception_flags(&self.vision, &self.force));
+        f.push_str(&self.perception.flags());
         f
     }
-}
-
-/// ` --vision V --force F` for the perception models that are not their family's current
-/// version (empty when both are).
-pub fn perception_flags(vision: &str, force: &str) -> String {
-    let mut f = String::new();
-    for (flag, v, family) in [("--vision", vision, "vision"), ("--force", force, "force")] {
-        if v != family {
-            f.push_str(&format!(" {flag} {v}"));
-        }
-    }
-    f
 }
 
 /// Runs `settings` into `out` behind a progress bar labelled `label`.

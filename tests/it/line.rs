@@ -840,7 +840,10 @@ fn a_pinned_model_version_runs_without_a_current_one_and_a_missing_one_is_named(
     let missing = fusion("vision/v7", "missing");
     assert!(!missing.status.success());
     let err = crate::common::text(&missing.stderr);
-    assert!(err.contains("vision/v7"), "{err}");
+    assert!(
+        err.contains("vision/v7") && err.contains("versions of `vision`: v1"),
+        "{err}"
+    );
     assert!(!dir.path().join("missing/c4.md").exists());
 }
 

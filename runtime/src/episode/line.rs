@@ -130,18 +130,22 @@ impl LineRun {
     fn model_dir(&self, name: &str) -> Result<PathBuf> {
         let store = ModelStore::new(&self.models);
         if let Some((family, version)) = name.split_once('/') {
-            let dir = store.version_dir(family, version);
-            if !dir.join("card.json").is_file() {
+            let versions = store.versions(family)?;
+            if !versions.iter().any(|v| v == version) {
                 return Err(Error::InvalidSetting {
                     key: "models".to_string(),
                     reason: format!(
-                        "{} has no model `{name}` (no {})",
+                        "{} has no model `{name}` (versions of `{family}`: {})",
                         self.models.display(),
-                        dir.join("card.json").display()
+                        if versions.is_empty() {
+                            "none".to_string()
+                        } else {
+                            versions.join(", ")
+                        }
                     ),
                 });
             }
-            return Ok(dir);
+            return Ok(store.version_dir(family, version));
         }
         let version = store.current(name)?.ok_or_else(|| Error::InvalidSetting {
             key: "models".to_string(),
